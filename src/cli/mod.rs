@@ -5,6 +5,8 @@
 
 mod error;
 mod meta;
+#[allow(dead_code)] // the process and trial commands draw with it
+pub mod plot;
 mod simulate;
 
 use clap::{Parser, Subcommand};
