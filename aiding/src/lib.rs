@@ -31,6 +31,7 @@ pub mod aids;
 pub mod alignment;
 pub mod detector;
 pub mod lift;
+pub mod metrics;
 pub mod navigator;
 pub mod setups;
 pub mod zaru;
