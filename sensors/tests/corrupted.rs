@@ -272,7 +272,14 @@ fn pyshoe_corruptions() {
             location, element, ..
         }) => {
             assert_eq!(location.path, p);
-            assert!(matches!(location.position, Position::Byte { .. }));
+            assert!(matches!(
+                location.position,
+                Position::Mat {
+                    variable: None,
+                    inflated: None,
+                    ..
+                }
+            ));
             assert_eq!(element, 3, "imu is the 4th element");
         }
         other => panic!("{other:?}"),

@@ -34,6 +34,17 @@ pub enum Position {
         /// Offset from the start of the file.
         offset: u64,
     },
+    /// A place in a MAT file: a byte and, once its name is known, the variable. Inside a
+    /// compressed element, `offset` is the file offset of the element's tag and `inflated`
+    /// the offset into its decompressed data.
+    Mat {
+        /// The variable, where the problem lies inside one whose name has been read.
+        variable: Option<String>,
+        /// Offset from the start of the file (of the compressed element, if `inflated`).
+        offset: u64,
+        /// Offset into the inflated data of a compressed element.
+        inflated: Option<u64>,
+    },
 }
 
 /// A file and a place in it: what every [`LogError`] carries.
@@ -82,6 +93,19 @@ impl Location {
         }
     }
 
+    /// A place in a MAT file: byte `offset` (with `inflated`, the offset of a compressed
+    /// element and the offset into its inflated data), in `variable` where known.
+    pub fn mat(path: &Path, variable: Option<&str>, offset: u64, inflated: Option<u64>) -> Self {
+        Self {
+            path: path.to_path_buf(),
+            position: Position::Mat {
+                variable: variable.map(str::to_string),
+                offset,
+                inflated,
+            },
+        }
+    }
+
     /// The line number, for text positions.
     pub fn line_number(&self) -> Option<u64> {
         match self.position {
@@ -126,6 +150,20 @@ impl fmt::Display for Location {
                 write!(f, "{p}: variable `{variable}` row {row} column {column}")
             }
             Position::Byte { offset } => write!(f, "{p}: byte {offset}"),
+            Position::Mat {
+                variable,
+                offset,
+                inflated,
+            } => {
+                write!(f, "{p}: ")?;
+                if let Some(v) = variable {
+                    write!(f, "variable `{v}`, ")?;
+                }
+                match inflated {
+                    Some(i) => write!(f, "byte {i} of the compressed element at byte {offset}"),
+                    None => write!(f, "byte {offset}"),
+                }
+            }
         }
     }
 }
@@ -338,7 +376,18 @@ pub enum LogError {
         /// Bytes left in the file.
         available: u64,
     },
-    /// A file that the MAT v5 parser rejects.
+    /// A compressed MAT element that inflates beyond what its declared matrix can hold
+    /// (or beyond the reader's per-file limit): refused before it is inflated further.
+    #[error(
+        "{location}: the compressed data inflate beyond the {limit} bytes that the declared matrix allows"
+    )]
+    MatInflation {
+        /// The compressed element and the offset in its inflated data.
+        location: Location,
+        /// Inflated bytes allowed.
+        limit: u64,
+    },
+    /// A file that is not a MAT v5 file, or whose structure is broken.
     #[error("{location}: not a readable MAT v5 file: {message}")]
     Mat {
         /// The file (or byte offset).
@@ -437,6 +486,7 @@ impl LogError {
             | Self::WrongForm { location, .. }
             | Self::Empty { location }
             | Self::MatTruncated { location, .. }
+            | Self::MatInflation { location, .. }
             | Self::Mat { location, .. }
             | Self::MissingVariable { location, .. }
             | Self::Shape { location, .. }

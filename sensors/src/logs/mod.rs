@@ -54,6 +54,7 @@ use crate::units::STANDARD_GRAVITY;
 pub mod dualfoot;
 pub mod error;
 pub mod generic;
+mod mat5;
 pub mod openshoe;
 pub mod pyshoe;
 mod text;

@@ -15,13 +15,14 @@
 //!
 //! Axes: z points down (acc_z ≈ −9.4…−9.5 m/s² at rest: [`AxisConvention::ZDown`]).
 //!
-//! The MAT parsing is the `matfile` crate's. Because that parser stops quietly at an
-//! element it cannot complete, this module first walks the file's top-level element
-//! tags itself (128-byte header, then 8-byte tags with their declared sizes, padded to 8
-//! bytes; MAT-File Format, MathWorks, "Data Element Format") so that a truncated file is
-//! a [`LogError::MatTruncated`] naming the byte offset, not a file with a variable
-//! missing. A NaN or ±∞ is a [`LogError::NonFinite`] naming variable, row and column; a
-//! time stamp that goes back or repeats is an error naming its `ts` element.
+//! The MAT file is read by this crate's own level-5 reader (`mat5`), which checks
+//! every size against the file before it reads or allocates, inflates a compressed
+//! variable no further than its declared dimensions allow, and reads only the variables
+//! used here (plus small metadata): a damaged or hostile file is a typed error naming
+//! the byte offset and, once known, the variable — a truncated file is
+//! [`LogError::MatTruncated`], a decompression bomb [`LogError::MatInflation`]. A NaN or
+//! ±∞ is a [`LogError::NonFinite`] naming variable, row and column; a time stamp that
+//! goes back or repeats is an error naming its `ts` element.
 //!
 //! Source: `mtahakoroglu/gait-driven-inertial-navigation-dataset`, re-hosting the
 //! PyShoe data (Wagstaff, Peretroukhin & Kelly, IEEE Sensors J. 2020);
@@ -29,11 +30,10 @@
 
 use std::path::Path;
 
-use matfile::{Array, MatFile, NumericData};
-
 use crate::imu::{AxisConvention, TimeSource};
 
 use super::error::{Location, LogError};
+use super::mat5::{self, Class, Header, Variable};
 use super::timeline::Row;
 use super::{
     build_log, check_timeline, flag_column, force_first_samples, position_truth, LoadReport, ReadOptions,
@@ -52,99 +52,62 @@ pub const LABEL_VARIABLES: [&str; 5] = [
     "zv_vicon_opt",
 ];
 
-const MI_COMPRESSED: u32 = 15;
-const HEADER_BYTES: usize = 128;
+/// Variables with at most this many elements that are not used otherwise are kept as
+/// [`Recording::metadata`].
+const METADATA_MAX_ELEMENTS: usize = 64;
 
-/// Walks the top-level data elements and checks that each fits in the file.
-fn check_structure(bytes: &[u8], path: &Path) -> Result<(), LogError> {
-    let Some(header) = bytes.get(..HEADER_BYTES) else {
-        return Err(LogError::Mat {
-            location: Location::file(path),
-            message: format!("{} bytes is shorter than the 128-byte MAT v5 header", bytes.len()),
-        });
-    };
-    let little = match header.get(126..128) {
-        Some(b"IM") => true,
-        Some(b"MI") => false,
-        _ => {
-            return Err(LogError::Mat {
-                location: Location::byte(path, 126),
-                message: "no MAT v5 endian indicator (`IM` / `MI`) at bytes 126–127".into(),
-            })
-        }
-    };
-    let u32_at = |pos: usize| -> Option<u32> {
-        let b: [u8; 4] = bytes.get(pos..pos + 4)?.try_into().ok()?;
-        Some(if little {
-            u32::from_le_bytes(b)
-        } else {
-            u32::from_be_bytes(b)
-        })
-    };
-    let mut pos = HEADER_BYTES;
-    let mut element = 0usize;
-    while pos < bytes.len() {
-        let available = (bytes.len() - pos) as u64;
-        let (Some(ty), Some(n)) = (u32_at(pos), u32_at(pos + 4)) else {
-            return Err(LogError::MatTruncated {
-                location: Location::byte(path, pos as u64),
-                element,
-                needed: 8,
-                available,
-            });
-        };
-        // Small data element format: the upper 16 bits of the first word hold the size.
-        let total: u64 = if ty >> 16 != 0 {
-            8
-        } else if ty == MI_COMPRESSED {
-            8 + u64::from(n)
-        } else {
-            (8 + u64::from(n)).div_ceil(8) * 8
-        };
-        let unpadded = if ty >> 16 != 0 { 8 } else { 8 + u64::from(n) };
-        if unpadded > available {
-            return Err(LogError::MatTruncated {
-                location: Location::byte(path, pos as u64),
-                element,
-                needed: unpadded,
-                available,
-            });
-        }
-        pos = pos.saturating_add(usize::try_from(total.min(available)).unwrap_or(usize::MAX));
-        element += 1;
-    }
-    Ok(())
+/// The shape a variable must have.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Shape {
+    /// N × `cols`.
+    Columns(usize),
+    /// 1 × N or N × 1.
+    Vector,
 }
 
-fn to_f64(array: &Array, path: &Path) -> Result<Vec<f64>, LogError> {
-    let complex = || LogError::VariableType {
-        location: Location::file(path),
-        variable: array.name().to_string(),
-        problem: "complex data is not supported".into(),
-    };
-    macro_rules! real {
-        ($real:expr, $imag:expr) => {{
-            if $imag.is_some() {
-                return Err(complex());
-            }
-            $real.iter().map(|&x| x as f64).collect()
-        }};
+impl Shape {
+    fn of(name: &str) -> Option<Self> {
+        match name {
+            "imu" => Some(Self::Columns(6)),
+            "gt" => Some(Self::Columns(3)),
+            "ts" => Some(Self::Vector),
+            _ if LABEL_VARIABLES.contains(&name) => Some(Self::Vector),
+            _ => None,
+        }
     }
-    Ok(match array.data() {
-        NumericData::Double { real, imag } => real!(real, imag),
-        NumericData::Single { real, imag } => real!(real, imag),
-        NumericData::Int8 { real, imag } => real!(real, imag),
-        NumericData::UInt8 { real, imag } => real!(real, imag),
-        NumericData::Int16 { real, imag } => real!(real, imag),
-        NumericData::UInt16 { real, imag } => real!(real, imag),
-        NumericData::Int32 { real, imag } => real!(real, imag),
-        NumericData::UInt32 { real, imag } => real!(real, imag),
-        NumericData::Int64 { real, imag } => real!(real, imag),
-        NumericData::UInt64 { real, imag } => real!(real, imag),
-    })
+
+    /// The sample count of `dims` if it has this shape.
+    fn samples(self, dims: &[usize]) -> Option<usize> {
+        match (self, dims) {
+            (Self::Columns(c), [r, k]) if k == &c => Some(*r),
+            (Self::Vector, [1, m] | [m, 1]) => Some(*m),
+            _ => None,
+        }
+    }
+
+    fn describe(self, n: Option<usize>) -> String {
+        let n = n.map_or_else(|| "N".to_string(), |n| n.to_string());
+        match self {
+            Self::Columns(c) => format!("{n} × {c}"),
+            Self::Vector => format!("1 × {n} or {n} × 1"),
+        }
+    }
 }
 
-/// A variable's data as a column-major matrix with `rows` × `cols`, or a Shape error.
+/// Whether to read a variable's data: the used variables when their shape is right,
+/// and small others (metadata).
+fn wanted(h: &Header) -> bool {
+    match Shape::of(&h.name) {
+        Some(shape) => shape.samples(&h.dims).is_some(),
+        None => h.numel <= METADATA_MAX_ELEMENTS,
+    }
+}
+
+fn mat_location(path: &Path, h: &Header) -> Location {
+    Location::mat(path, Some(&h.name), h.offset, None)
+}
+
+/// A variable's data as a column-major matrix.
 struct Matrix {
     name: String,
     rows: usize,
@@ -171,57 +134,55 @@ impl Matrix {
     }
 }
 
-fn matrix(mat: &MatFile, name: &str, cols: usize, path: &Path) -> Result<Option<Matrix>, LogError> {
-    let Some(array) = mat.find_by_name(name) else {
+/// The variable `name` with its shape checked (and, if `n` is given, its sample count).
+fn matrix(
+    vars: &mut Vec<Variable>,
+    name: &str,
+    n: Option<usize>,
+    path: &Path,
+) -> Result<Option<Matrix>, LogError> {
+    let Some(k) = vars.iter().position(|v| v.header.name == name) else {
         return Ok(None);
     };
-    let size = array.size().clone();
-    let shape_error = || LogError::Shape {
-        location: Location::file(path),
-        variable: name.to_string(),
-        expected: format!("N × {cols}"),
-        found: size.clone(),
+    let v = vars.swap_remove(k);
+    let h = &v.header;
+    let shape = Shape::of(name).unwrap_or(Shape::Vector);
+    let rows = shape.samples(&h.dims).filter(|m| n.is_none_or(|n| n == *m));
+    let Some(rows) = rows else {
+        return Err(LogError::Shape {
+            location: mat_location(path, h),
+            variable: name.to_string(),
+            expected: shape.describe(n),
+            found: h.dims.clone(),
+        });
     };
-    match size.as_slice() {
-        [r, c] if *c == cols => {
-            let data = to_f64(array, path)?;
-            if data.len() != r * c {
-                return Err(shape_error());
-            }
-            Ok(Some(Matrix {
-                name: name.to_string(),
-                rows: *r,
-                data,
-            }))
-        }
-        _ => Err(shape_error()),
-    }
-}
-
-/// A 1 × N or N × 1 vector of length `n`.
-fn vector(mat: &MatFile, name: &str, n: usize, path: &Path) -> Result<Option<Matrix>, LogError> {
-    let Some(array) = mat.find_by_name(name) else {
-        return Ok(None);
+    let problem = match h.class {
+        Class::Other(class) => Some(format!("class {class} is not numeric")),
+        Class::Numeric(_) if h.complex => Some("complex data is not supported".to_string()),
+        Class::Numeric(_) => None,
     };
-    let size = array.size().clone();
-    if let [1, m] | [m, 1] = size.as_slice() {
-        if *m == n {
-            let data = to_f64(array, path)?;
-            if data.len() == n {
-                return Ok(Some(Matrix {
-                    name: name.to_string(),
-                    rows: n,
-                    data,
-                }));
-            }
-        }
+    if let Some(problem) = problem {
+        return Err(LogError::VariableType {
+            location: mat_location(path, h),
+            variable: name.to_string(),
+            problem,
+        });
     }
-    Err(LogError::Shape {
-        location: Location::file(path),
-        variable: name.to_string(),
-        expected: format!("1 × {n} or {n} × 1"),
-        found: size,
-    })
+    match v.data {
+        Some(data) if data.len() == h.numel => Ok(Some(Matrix {
+            name: name.to_string(),
+            rows: if matches!(shape, Shape::Vector) {
+                h.numel
+            } else {
+                rows
+            },
+            data,
+        })),
+        _ => Err(LogError::Mat {
+            location: mat_location(path, h),
+            message: "the variable's data were not read".to_string(),
+        }),
+    }
 }
 
 /// Reads a PyShoe VICON trial `.mat` file.
@@ -231,34 +192,21 @@ pub fn read(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Recording, Log
         location: Location::file(path),
         source,
     })?;
-    check_structure(&bytes, path)?;
-    let mat = MatFile::parse(bytes.as_slice()).map_err(|e| LogError::Mat {
-        location: Location::file(path),
-        message: format!("{e} ({e:?})"),
-    })?;
+    let mut vars = mat5::read_variables(&bytes, path, &wanted)?;
+    drop(bytes);
     let missing = |name: &str| LogError::MissingVariable {
         location: Location::file(path),
         name: name.into(),
     };
-    let imu = matrix(&mat, "imu", 6, path)?.ok_or_else(|| missing("imu"))?;
+    let imu = matrix(&mut vars, "imu", None, path)?.ok_or_else(|| missing("imu"))?;
     let n = imu.rows;
     if n == 0 {
         return Err(LogError::Empty {
             location: Location::file(path),
         });
     }
-    let ts = vector(&mat, "ts", n, path)?.ok_or_else(|| missing("ts"))?;
-    let gt = matrix(&mat, "gt", 3, path)?;
-    if let Some(g) = &gt {
-        if g.rows != n {
-            return Err(LogError::Shape {
-                location: Location::file(path),
-                variable: "gt".into(),
-                expected: format!("{n} × 3 (one row per imu sample)"),
-                found: vec![g.rows, 3],
-            });
-        }
-    }
+    let ts = matrix(&mut vars, "ts", Some(n), path)?.ok_or_else(|| missing("ts"))?;
+    let gt = matrix(&mut vars, "gt", Some(n), path)?;
     imu.check_finite(path)?;
     ts.check_finite(path)?;
     if let Some(g) = &gt {
@@ -266,7 +214,7 @@ pub fn read(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Recording, Log
     }
     let mut labels: Vec<(String, Vec<bool>)> = Vec::new();
     for name in LABEL_VARIABLES {
-        let Some(v) = vector(&mat, name, n, path)? else {
+        let Some(v) = matrix(&mut vars, name, Some(n), path)? else {
             continue;
         };
         let mut flags = Vec::with_capacity(n);
@@ -299,10 +247,11 @@ pub fn read(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Recording, Log
             }
         })
         .collect();
+    drop(imu);
     let mut report = LoadReport::new("PyShoe MAT v5", vec![path.to_path_buf()], n, opts.repair);
     // ts is stored 1 × N: the sample number is its column (and row for N × 1 storage);
     // the location reports it as the row, the sample number.
-    let locate = |r: u64| Location::element(path, "ts", r as usize, 1);
+    let locate = |r: u64| Location::element(path, "ts", usize::try_from(r).unwrap_or(usize::MAX), 1);
     let rows = check_timeline(rows, opts, &locate, path, &mut report)?;
     let samples = force_first_samples(&rows);
     let truth = gt
@@ -321,14 +270,12 @@ pub fn read(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Recording, Log
             stance: flag_column(&rows, k),
         })
         .collect();
-    let used = |name: &str| ["imu", "ts", "gt"].contains(&name) || LABEL_VARIABLES.contains(&name);
-    let mut metadata = Vec::new();
-    for array in mat.arrays() {
-        let numel: usize = array.size().iter().product();
-        if !used(array.name()) && numel <= 64 {
-            metadata.push((array.name().to_string(), to_f64(array, path)?));
-        }
-    }
+    // What is left: real numeric variables small enough to have been read.
+    let mut metadata: Vec<(String, Vec<f64>)> = vars
+        .into_iter()
+        .filter(|v| Shape::of(&v.header.name).is_none())
+        .filter_map(|v| v.data.map(|d| (v.header.name, d)))
+        .collect();
     metadata.sort_by(|a, b| a.0.cmp(&b.0));
     let imu_log = build_log(
         samples,
@@ -345,51 +292,4 @@ pub fn read(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Recording, Log
         metadata,
         report,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn header() -> Vec<u8> {
-        let mut h = vec![b' '; 116];
-        h.extend_from_slice(&[0; 8]);
-        h.extend_from_slice(&0x0100u16.to_le_bytes());
-        h.extend_from_slice(b"IM");
-        h
-    }
-
-    #[test]
-    fn structure_check_finds_truncation_and_bad_headers() {
-        let p = Path::new("x.mat");
-        let mut b = header();
-        // One element of 16 payload bytes, complete.
-        b.extend_from_slice(&14u32.to_le_bytes());
-        b.extend_from_slice(&16u32.to_le_bytes());
-        b.extend_from_slice(&[0; 16]);
-        assert!(check_structure(&b, p).is_ok());
-        // Cut inside the element.
-        let cut = &b[..b.len() - 3];
-        match check_structure(cut, p) {
-            Err(LogError::MatTruncated {
-                location,
-                element,
-                needed,
-                available,
-            }) => {
-                assert_eq!(location.position, super::super::Position::Byte { offset: 128 });
-                assert_eq!((element, needed, available), (0, 24, 21));
-            }
-            other => panic!("{other:?}"),
-        }
-        // Cut inside a tag.
-        assert!(matches!(
-            check_structure(&b[..132], p),
-            Err(LogError::MatTruncated { needed: 8, .. })
-        ));
-        assert!(matches!(check_structure(&b[..100], p), Err(LogError::Mat { .. })));
-        let mut bad = b.clone();
-        bad[126] = b'X';
-        assert!(matches!(check_structure(&bad, p), Err(LogError::Mat { .. })));
-    }
 }
