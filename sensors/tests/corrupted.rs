@@ -49,6 +49,16 @@ fn openshoe_corruptions() {
     // Truncated last line.
     let p = write(dir.path(), "trunc.txt", &(head(&good, 49) + "0.1,-0.4,9.8"));
     match openshoe::read(&p, &opts()) {
+        Err(e @ LogError::TruncatedLastLine { .. }) => {
+            at(&e, &p, 50, None);
+            assert!(e.to_string().contains("truncated last line"), "{e}");
+            assert!(e.to_string().contains("3 of 6 fields"), "{e}");
+        }
+        other => panic!("{other:?}"),
+    }
+    // The same short line ended by a newline is a short line, not a cut file.
+    let p = write(dir.path(), "short.txt", &(head(&good, 49) + "0.1,-0.4,9.8\n"));
+    match openshoe::read(&p, &opts()) {
         Err(
             e @ LogError::ColumnCount {
                 expected: 6,
@@ -58,6 +68,16 @@ fn openshoe_corruptions() {
         ) => at(&e, &p, 50, None),
         other => panic!("{other:?}"),
     }
+    // Cut inside a number's exponent: the field is named.
+    let p = write(dir.path(), "cut.txt", &(head(&good, 49) + "0.1,-0.4,9.8,1,2,3e"));
+    match openshoe::read(&p, &opts()) {
+        Err(e @ LogError::TruncatedLastLine { .. }) => at(&e, &p, 50, Some(6)),
+        other => panic!("{other:?}"),
+    }
+    // A complete last line without a newline is read.
+    let whole = good.trim_end().to_string();
+    let p = write(dir.path(), "whole.txt", &whole);
+    assert_eq!(openshoe::read(&p, &opts()).unwrap().imu.len(), 50);
     // NaN in column 4 of line 20.
     let p = write(dir.path(), "nan.txt", &replace_field(&good, 20, 4, "NaN"));
     match openshoe::read(&p, &opts()) {
@@ -121,13 +141,7 @@ fn xio_corruptions() {
 
     let p = write(dir.path(), "trunc.csv", &(head(&good, 60) + "0.15,0.5,-0.7"));
     match xio::read(&p, &opts()) {
-        Err(
-            e @ LogError::ColumnCount {
-                expected: 7,
-                found: 3,
-                ..
-            },
-        ) => at(&e, &p, 61, None),
+        Err(e @ LogError::TruncatedLastLine { .. }) => at(&e, &p, 61, None),
         other => panic!("{other:?}"),
     }
     let p = write(dir.path(), "nan.csv", &replace_field(&good, 10, 3, "nan"));
@@ -436,13 +450,7 @@ fn dualfoot_corruptions() {
 
     let p = write(dir.path(), "trunc.csv", &(head(&imu, 30) + "29,0.33,0.7"));
     match dualfoot::read(&p, None, dualfoot::Foot::Left, &opts()) {
-        Err(
-            e @ LogError::ColumnCount {
-                expected: 8,
-                found: 3,
-                ..
-            },
-        ) => at(&e, &p, 31, None),
+        Err(e @ LogError::TruncatedLastLine { .. }) => at(&e, &p, 31, None),
         other => panic!("{other:?}"),
     }
     let p = write(dir.path(), "nan.csv", &replace_field(&imu, 12, 5, "NaN"));
@@ -507,7 +515,7 @@ fn corrupted_copies_of_the_real_csv_files() {
             &(head(&t, 1999) + "0.19594386,-0.42454505,9.8"),
         );
         match openshoe::read(&p, &opts()) {
-            Err(e @ LogError::ColumnCount { .. }) => at(&e, &p, 2000, None),
+            Err(e @ LogError::TruncatedLastLine { .. }) => at(&e, &p, 2000, None),
             other => panic!("{other:?}"),
         }
         let p = write(dir.path(), "os_nan.txt", &replace_field(&t, 1234, 2, "NaN"));
@@ -530,7 +538,7 @@ fn corrupted_copies_of_the_real_csv_files() {
         }
         let p = write(dir.path(), "x_trunc.csv", &(head(&t, 2999) + "7.5,0.1"));
         match xio::read(&p, &ReadOptions::repairing()) {
-            Err(e @ LogError::ColumnCount { .. }) => at(&e, &p, 3000, None),
+            Err(e @ LogError::TruncatedLastLine { .. }) => at(&e, &p, 3000, None),
             other => panic!("{other:?}"),
         }
     }

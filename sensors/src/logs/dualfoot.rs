@@ -130,13 +130,16 @@ fn read_gt_rows(path: &Path) -> Result<Vec<GtRow>, LogError> {
     text::check_header(&record, &GT_HEADER, path, header_line)?;
     let mut rows = Vec::new();
     while let Some(line) = text::next_record(&mut reader, &mut record, path)? {
-        text::check_count(&record, GT_HEADER.len(), path, line)?;
-        let index = time_index(&record, path, line)?;
-        let mut v = [0.0; 6];
-        for (k, slot) in v.iter_mut().enumerate() {
-            let name = GT_HEADER.get(k + 1).copied().unwrap_or("");
-            *slot = text::number(&record, k + 1, name, path, line)?;
-        }
+        let (index, v) = text::parse_line(&mut reader, &record, |record| {
+            text::check_count(record, GT_HEADER.len(), path, line)?;
+            let index = time_index(record, path, line)?;
+            let mut v = [0.0; 6];
+            for (k, slot) in v.iter_mut().enumerate() {
+                let name = GT_HEADER.get(k + 1).copied().unwrap_or("");
+                *slot = text::number(record, k + 1, name, path, line)?;
+            }
+            Ok((index, v))
+        })?;
         rows.push(GtRow {
             line,
             index,
@@ -207,14 +210,17 @@ pub fn read(
     let mut rows = Vec::new();
     let mut indices = Vec::new();
     while let Some(line) = text::next_record(&mut reader, &mut record, path)? {
-        text::check_count(&record, IMU_HEADER.len(), path, line)?;
-        let index = time_index(&record, path, line)?;
-        let mut v = vec![0.0; 6];
-        for (k, slot) in v.iter_mut().enumerate() {
-            let name = IMU_HEADER.get(k + 1).copied().unwrap_or("");
-            *slot = text::number(&record, k + 1, name, path, line)?;
-        }
-        let zv = text::label(&record, 7, "is_zero_vel", path, line)?;
+        let (index, v, zv) = text::parse_line(&mut reader, &record, |record| {
+            text::check_count(record, IMU_HEADER.len(), path, line)?;
+            let index = time_index(record, path, line)?;
+            let mut v = vec![0.0; 6];
+            for (k, slot) in v.iter_mut().enumerate() {
+                let name = IMU_HEADER.get(k + 1).copied().unwrap_or("");
+                *slot = text::number(record, k + 1, name, path, line)?;
+            }
+            let zv = text::label(record, 7, "is_zero_vel", path, line)?;
+            Ok((index, v, zv))
+        })?;
         rows.push(Row {
             record: line,
             t: index as f64 / RATE_HZ,

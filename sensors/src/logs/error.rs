@@ -198,6 +198,28 @@ pub enum LogError {
         /// Columns on this line.
         found: usize,
     },
+    /// The last line of a file that ends without a newline and cannot be read (too few
+    /// fields, a field cut inside a number): the file was cut inside that line.
+    #[error("{location}: truncated last line (the file ends inside it, without a newline): {detail}")]
+    TruncatedLastLine {
+        /// The line and, where the problem is in one field, its column.
+        location: Location,
+        /// What is incomplete.
+        detail: String,
+    },
+    /// A finite value that is no longer finite once converted to SI units (e.g. 1e308 g
+    /// in m/s²).
+    #[error("{location}: column `{field}`: {text} {unit} overflows when converted to SI units")]
+    ConversionOverflow {
+        /// Line and column.
+        location: Location,
+        /// Column name.
+        field: String,
+        /// The value as found.
+        text: String,
+        /// The column's unit.
+        unit: String,
+    },
     /// A field that is not a number.
     #[error("{location}: column `{field}`: cannot parse {text:?} as a number")]
     Parse {
@@ -469,6 +491,8 @@ impl LogError {
             | Self::Csv { location, .. }
             | Self::ColumnCount { location, .. }
             | Self::Parse { location, .. }
+            | Self::TruncatedLastLine { location, .. }
+            | Self::ConversionOverflow { location, .. }
             | Self::NonFinite { location, .. }
             | Self::NonMonotonic { location, .. }
             | Self::DuplicateTimestamp { location, .. }

@@ -399,6 +399,30 @@ pub(crate) fn unknown_unit<'a>(
     }
 }
 
+/// Field `k` of `record` on `line`, a number in the unit `symbol`, converted to SI by
+/// `to_si`; a value that overflows in the conversion is [`LogError::ConversionOverflow`].
+fn converted(
+    record: &StringRecord,
+    k: usize,
+    name: &str,
+    path: &Path,
+    line: u64,
+    symbol: &str,
+    to_si: &dyn Fn(f64) -> f64,
+) -> Result<f64, LogError> {
+    let x = to_si(text::number(record, k, name, path, line)?);
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(LogError::ConversionOverflow {
+            location: Location::line(path, line, Some(k + 1)),
+            field: name.to_string(),
+            text: text::field(record, k).to_string(),
+            unit: symbol.to_string(),
+        })
+    }
+}
+
 /// Reads the data lines of a file whose columns `layout` describes.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn read_rows(
@@ -415,35 +439,41 @@ pub(crate) fn read_rows(
     let mut rows = Vec::new();
     let stance = layout.has_stance();
     while let Some(line) = text::next_record(&mut reader, &mut record, path)? {
-        text::check_count(&record, layout.roles.len(), path, line)?;
-        let mut row = Row {
-            record: line,
-            t: 0.0,
-            values: vec![0.0; 6],
-            flags: Vec::new(),
-        };
-        for (k, (role, name)) in layout.roles.iter().zip(&layout.names).enumerate() {
-            match *role {
-                Role::Time(u) => row.t = u.to_si(text::number(&record, k, name, path, line)?),
-                Role::Gyro(a, u) => {
-                    if let Some(v) = row.values.get_mut(a) {
-                        *v = u.to_si(text::number(&record, k, name, path, line)?);
+        let row = text::parse_line(&mut reader, &record, |record| {
+            text::check_count(record, layout.roles.len(), path, line)?;
+            let mut row = Row {
+                record: line,
+                t: 0.0,
+                values: vec![0.0; 6],
+                flags: Vec::new(),
+            };
+            for (k, (role, name)) in layout.roles.iter().zip(&layout.names).enumerate() {
+                let si = |symbol: &str, to_si: &dyn Fn(f64) -> f64| {
+                    converted(record, k, name, path, line, symbol, to_si)
+                };
+                match *role {
+                    Role::Time(u) => row.t = si(u.symbol(), &|x| u.to_si(x))?,
+                    Role::Gyro(a, u) => {
+                        if let Some(v) = row.values.get_mut(a) {
+                            *v = si(u.symbol(), &|x| u.to_si(x))?;
+                        }
                     }
-                }
-                Role::Accel(a, u) => {
-                    if let Some(v) = row.values.get_mut(3 + a) {
-                        *v = u.to_si(text::number(&record, k, name, path, line)?);
+                    Role::Accel(a, u) => {
+                        if let Some(v) = row.values.get_mut(3 + a) {
+                            *v = si(u.symbol(), &|x| u.to_si(x))?;
+                        }
                     }
+                    Role::Stance => row.flags.push(text::label(record, k, name, path, line)?),
+                    // Not in a validated rate layout.
+                    Role::Ignored
+                    | Role::IntervalStart(_)
+                    | Role::IntervalEnd(_)
+                    | Role::DeltaTheta(..)
+                    | Role::DeltaV(..) => {}
                 }
-                Role::Stance => row.flags.push(text::label(&record, k, name, path, line)?),
-                // Not in a validated rate layout.
-                Role::Ignored
-                | Role::IntervalStart(_)
-                | Role::IntervalEnd(_)
-                | Role::DeltaTheta(..)
-                | Role::DeltaV(..) => {}
             }
-        }
+            Ok(row)
+        })?;
         rows.push(row);
     }
     if rows.is_empty() {
@@ -519,44 +549,59 @@ pub fn read_increments(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Inc
     let start_column = layout.column_of(|r| matches!(r, Role::IntervalStart(_))) + 1;
     let mut rows = Vec::new();
     while let Some(line) = text::next_record(&mut reader, &mut record, path)? {
-        text::check_count(&record, layout.roles.len(), path, line)?;
-        // values: t_start, Δθ x y z, Δv x y z (SI); t = t_end.
-        let mut row = Row {
-            record: line,
-            t: 0.0,
-            values: vec![0.0; 7],
-            flags: Vec::new(),
-        };
-        for (k, (role, name)) in layout.roles.iter().zip(&layout.names).enumerate() {
-            let number = || text::number(&record, k, name, path, line);
-            match *role {
-                Role::IntervalEnd(u) => row.t = u.to_si(number()?),
-                Role::IntervalStart(u) => {
-                    if let Some(v) = row.values.get_mut(0) {
-                        *v = u.to_si(number()?);
+        let row = text::parse_line(&mut reader, &record, |record| {
+            text::check_count(record, layout.roles.len(), path, line)?;
+            // values: t_start, Δθ x y z, Δv x y z (SI); t = t_end.
+            let mut row = Row {
+                record: line,
+                t: 0.0,
+                values: vec![0.0; 7],
+                flags: Vec::new(),
+            };
+            for (k, (role, name)) in layout.roles.iter().zip(&layout.names).enumerate() {
+                let si = |symbol: &str, to_si: &dyn Fn(f64) -> f64| {
+                    converted(record, k, name, path, line, symbol, to_si)
+                };
+                match *role {
+                    Role::IntervalEnd(u) => row.t = si(u.symbol(), &|x| u.to_si(x))?,
+                    Role::IntervalStart(u) => {
+                        if let Some(v) = row.values.get_mut(0) {
+                            *v = si(u.symbol(), &|x| u.to_si(x))?;
+                        }
                     }
-                }
-                Role::DeltaTheta(a, u) => {
-                    if let Some(v) = row.values.get_mut(1 + a) {
-                        *v = u.to_si(number()?);
+                    Role::DeltaTheta(a, u) => {
+                        if let Some(v) = row.values.get_mut(1 + a) {
+                            *v = si(u.symbol(), &|x| u.to_si(x))?;
+                        }
                     }
-                }
-                Role::DeltaV(a, u) => {
-                    if let Some(v) = row.values.get_mut(4 + a) {
-                        *v = u.to_si(number()?);
+                    Role::DeltaV(a, u) => {
+                        if let Some(v) = row.values.get_mut(4 + a) {
+                            *v = si(u.symbol(), &|x| u.to_si(x))?;
+                        }
                     }
+                    Role::Stance => row.flags.push(text::label(record, k, name, path, line)?),
+                    // Not in a validated increment layout.
+                    Role::Ignored | Role::Time(_) | Role::Gyro(..) | Role::Accel(..) => {}
                 }
-                Role::Stance => row.flags.push(text::label(&record, k, name, path, line)?),
-                // Not in a validated increment layout.
-                Role::Ignored | Role::Time(_) | Role::Gyro(..) | Role::Accel(..) => {}
             }
-        }
+            Ok(row)
+        })?;
         let t_start = row.values.first().copied().unwrap_or(0.0);
         if row.t <= t_start {
             return Err(LogError::EmptyInterval {
                 location: Location::line(path, line, Some(end_column)),
                 t_start,
                 t_end: row.t,
+            });
+        }
+        if !(row.t - t_start).is_finite() {
+            return Err(LogError::InvalidValue {
+                location: Location::line(path, line, Some(end_column)),
+                field: layout.names.get(end_column - 1).cloned().unwrap_or_default(),
+                message: format!(
+                    "the interval from {t_start} s to {} s is longer than the largest finite number",
+                    row.t
+                ),
             });
         }
         rows.push(row);

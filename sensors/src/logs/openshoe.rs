@@ -48,14 +48,29 @@ pub fn read_with_rate(
     let mut reader = text::open(path, false)?;
     let mut record = csv::StringRecord::new();
     let mut samples = Vec::new();
+    let mut t_prev: Option<f64> = None;
     while let Some(line) = text::next_record(&mut reader, &mut record, path)? {
-        text::check_count(&record, FIELDS.len(), path, line)?;
-        let mut v = [0.0; 6];
-        for (k, (slot, name)) in v.iter_mut().zip(FIELDS).enumerate() {
-            *slot = text::number(&record, k, name, path, line)?;
-        }
+        let v = text::parse_line(&mut reader, &record, |record| {
+            text::check_count(record, FIELDS.len(), path, line)?;
+            let mut v = [0.0; 6];
+            for (k, (slot, name)) in v.iter_mut().zip(FIELDS).enumerate() {
+                *slot = text::number(record, k, name, path, line)?;
+            }
+            Ok(v)
+        })?;
         let [fx, fy, fz, wx, wy, wz] = v;
         let t = samples.len() as f64 / rate_hz;
+        // Only an extreme rate makes the synthesised time overflow or stand still.
+        if !t.is_finite() || t_prev.is_some_and(|p| t <= p) {
+            return Err(LogError::InvalidArgument {
+                location: Location::line(path, line, None),
+                message: format!(
+                    "sample {} at {rate_hz} Hz has time {t} s, not finite and after the previous sample",
+                    samples.len()
+                ),
+            });
+        }
+        t_prev = Some(t);
         samples.push(ImuSample::new(t, [wx, wy, wz].into(), [fx, fy, fz].into()));
     }
     if samples.is_empty() {

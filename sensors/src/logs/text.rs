@@ -1,6 +1,7 @@
 //! Shared CSV plumbing: opening, record iteration with line numbers, number parsing.
 
 use std::fs::File;
+use std::io::Read;
 use std::path::Path;
 
 use csv::{ReaderBuilder, StringRecord, Trim};
@@ -9,8 +10,25 @@ use super::error::{Location, LogError};
 
 /// A CSV reader that knows whether its format has `#` comment lines.
 pub(crate) struct TextReader {
-    inner: csv::Reader<File>,
+    inner: csv::Reader<Tail<File>>,
     comments: bool,
+}
+
+/// A reader that remembers the last byte it passed on: at the end of the file, whether
+/// the file ends with a newline.
+pub(crate) struct Tail<R> {
+    inner: R,
+    last: Option<u8>,
+}
+
+impl<R: Read> Read for Tail<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        if let Some(&b) = n.checked_sub(1).and_then(|k| buf.get(k)) {
+            self.last = Some(b);
+        }
+        Ok(n)
+    }
 }
 
 /// Opens a CSV file without header handling (callers read the header as a record so
@@ -31,7 +49,10 @@ pub(crate) fn open(path: &Path, comments: bool) -> Result<TextReader, LogError> 
         .flexible(true)
         .trim(Trim::All)
         .quoting(!comments)
-        .from_reader(file);
+        .from_reader(Tail {
+            inner: file,
+            last: None,
+        });
     Ok(TextReader { inner, comments })
 }
 
@@ -70,6 +91,43 @@ pub(crate) fn next_record(
             Ok(false) => return Ok(None),
             Err(e) => return Err(csv_error(e, path)),
         }
+    }
+}
+
+/// Parses a data record with `parse`. A failure on the last line of a file that
+/// does not end with a newline — too few fields, a field that is not a number or not a
+/// label — is reported as [`LogError::TruncatedLastLine`]: the file was cut inside that
+/// line. (A complete last line without a newline is read as any other.)
+pub(crate) fn parse_line<T>(
+    reader: &mut TextReader,
+    record: &StringRecord,
+    parse: impl FnOnce(&StringRecord) -> Result<T, LogError>,
+) -> Result<T, LogError> {
+    parse(record).map_err(|e| truncation(reader, e))
+}
+
+fn truncation(reader: &mut TextReader, e: LogError) -> LogError {
+    let detail = match &e {
+        LogError::ColumnCount { expected, found, .. } if found < expected => {
+            format!("{found} of {expected} fields")
+        }
+        LogError::Parse { field, text, .. } => format!("column `{field}`: {text:?} is not a number"),
+        LogError::InvalidLabel { field, text, .. } => {
+            format!("column `{field}`: label {text:?} is not 0 or 1")
+        }
+        _ => return e,
+    };
+    // The line is the file's last if nothing follows it (not even a comment).
+    let mut probe = StringRecord::new();
+    if !matches!(reader.inner.read_record(&mut probe), Ok(false)) {
+        return e;
+    }
+    if matches!(reader.inner.get_ref().last, Some(b'\n' | b'\r') | None) {
+        return e;
+    }
+    LogError::TruncatedLastLine {
+        location: e.location().clone(),
+        detail,
     }
 }
 

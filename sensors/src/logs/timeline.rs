@@ -55,70 +55,118 @@ pub(crate) fn check(
         }
     }
     let mut summary = TimelineSummary::default();
-    let mut out: Vec<Row> = Vec::with_capacity(rows.len());
-    // Distinct rows sharing one time stamp, not yet pushed to `out`.
-    let mut group: Vec<Row> = Vec::new();
-    for row in rows {
-        if let Some(first) = group.first() {
-            match row.t.partial_cmp(&first.t) {
-                Some(Ordering::Less) => {
-                    return Err(LogError::NonMonotonic {
-                        location: locate(row.record),
-                        t: row.t,
-                        t_prev: first.t,
-                    })
-                }
-                Some(Ordering::Equal) => {
-                    if opts.repair == Repair::Strict {
-                        return Err(LogError::DuplicateTimestamp {
-                            location: locate(row.record),
-                            t: row.t,
-                        });
-                    }
-                    if group
-                        .iter()
-                        .any(|g| g.values == row.values && g.flags == row.flags)
-                    {
-                        summary.dropped.push(row.record);
-                    } else {
-                        group.push(row);
-                    }
-                    continue;
-                }
-                _ => flush(&mut group, &mut out, &mut summary),
+    // Compacted in place: rows[..kept] is the output so far (a group of rows sharing a
+    // time stamp becomes at most as many rows), so no second copy of the rows is held.
+    let mut rows = rows;
+    let n = rows.len();
+    let mut kept = 0usize;
+    let mut i = 0usize;
+    while i < n {
+        let Some(t0) = rows.get(i).map(|r| r.t) else { break };
+        let mut j = i + 1;
+        while rows.get(j).is_some_and(|r| r.t == t0) {
+            j += 1;
+        }
+        if j > i + 1 && opts.repair == Repair::Strict {
+            let record = rows.get(i + 1).map_or(0, |r| r.record);
+            return Err(LogError::DuplicateTimestamp {
+                location: locate(record),
+                t: t0,
+            });
+        }
+        if let Some(next) = rows.get(j) {
+            // Times are finite: `<` or `>` (equal rows belong to the group).
+            if next.t < t0 {
+                return Err(LogError::NonMonotonic {
+                    location: locate(next.record),
+                    t: next.t,
+                    t_prev: t0,
+                });
             }
         }
-        group.push(row);
+        let group = rows.get(i..j).unwrap_or(&[]);
+        let merged = if group.len() == 1 {
+            None
+        } else {
+            Some(merge(group, &mut summary))
+        };
+        match merged {
+            Some(row) => {
+                if let Some(slot) = rows.get_mut(kept) {
+                    *slot = row;
+                }
+            }
+            None => rows.swap(kept, i),
+        }
+        kept += 1;
+        i = j;
     }
-    flush(&mut group, &mut out, &mut summary);
-    find_gaps(&out, opts, locate, &mut summary)?;
-    Ok((out, summary))
+    rows.truncate(kept);
+    find_gaps(&rows, opts, locate, &mut summary)?;
+    Ok((rows, summary))
 }
 
-fn flush(group: &mut Vec<Row>, out: &mut Vec<Row>, summary: &mut TimelineSummary) {
-    let rows = core::mem::take(group);
-    let Some(first) = rows.first() else { return };
-    if rows.len() == 1 {
-        out.extend(rows);
-        return;
+/// The bit pattern a row is compared by for exact duplicates (−0 and 0 alike).
+fn key(row: &Row) -> (Vec<u64>, Vec<bool>) {
+    (
+        row.values.iter().map(|x| (x + 0.0).to_bits()).collect(),
+        row.flags.clone(),
+    )
+}
+
+/// One row for a group of rows sharing a time stamp: rows identical to an earlier one
+/// are listed as dropped; the distinct ones are merged (values averaged, labels AND-ed).
+fn merge(group: &[Row], summary: &mut TimelineSummary) -> Row {
+    let mut seen = std::collections::HashSet::new();
+    let mut distinct: Vec<&Row> = Vec::new();
+    for row in group {
+        if seen.insert(key(row)) {
+            distinct.push(row);
+        } else {
+            summary.dropped.push(row.record);
+        }
     }
-    let n = rows.len() as f64;
+    let Some(first) = distinct.first().copied() else {
+        return group.first().cloned().unwrap_or(Row {
+            record: 0,
+            t: 0.0,
+            values: Vec::new(),
+            flags: Vec::new(),
+        });
+    };
+    if distinct.len() == 1 {
+        return first.clone();
+    }
     let mut merged = first.clone();
     for (k, v) in merged.values.iter_mut().enumerate() {
-        *v = rows
-            .iter()
-            .map(|r| r.values.get(k).copied().unwrap_or(0.0))
-            .sum::<f64>()
-            / n;
+        *v = mean(distinct.iter().map(|r| r.values.get(k).copied().unwrap_or(0.0)));
     }
     for (k, f) in merged.flags.iter_mut().enumerate() {
-        *f = rows.iter().all(|r| r.flags.get(k).copied().unwrap_or(false));
+        *f = distinct.iter().all(|r| r.flags.get(k).copied().unwrap_or(false));
     }
     summary.merged.push(MergedRun {
         t: first.t,
-        records: rows.iter().map(|r| r.record).collect(),
+        records: distinct.iter().map(|r| r.record).collect(),
     });
-    out.push(merged);
+    merged
+}
+
+/// The mean of finite values, finite itself: Σ xᵢ/n cannot overflow (each term is at
+/// most max/n), and the result is kept inside [min, max], where the mean lies, against
+/// rounding at the edge of the range.
+fn mean(values: impl Iterator<Item = f64> + Clone) -> f64 {
+    let n = values.clone().count().max(1) as f64;
+    let (lo, hi) = values
+        .clone()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+            (lo.min(x), hi.max(x))
+        });
+    let m = values.map(|x| x / n).sum::<f64>();
+    if lo <= hi {
+        m.clamp(lo, hi)
+    } else {
+        m
+    }
 }
 
 fn find_gaps(
@@ -146,6 +194,16 @@ fn find_gaps(
     summary.gap_threshold_s = Some(threshold);
     for (k, (a, b)) in pairs.iter().enumerate() {
         let dt = b.t - a.t;
+        if !dt.is_finite() {
+            return Err(LogError::InvalidValue {
+                location: locate(b.record),
+                field: "time".to_string(),
+                message: format!(
+                    "the interval from the previous sample's {} s to {} s overflows",
+                    a.t, b.t
+                ),
+            });
+        }
         if let Some(limit) = opts.max_gap_s {
             if dt > limit {
                 return Err(LogError::Gap {

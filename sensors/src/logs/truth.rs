@@ -272,16 +272,19 @@ pub fn read_truth_csv(path: impl AsRef<Path>) -> Result<Vec<TruthRow>, LogError>
     text::check_header(&record, &TRUTH_HEADER, path, header_line)?;
     let mut rows: Vec<TruthRow> = Vec::new();
     while let Some(line) = text::next_record(&mut reader, &mut record, path)? {
-        text::check_count(&record, TRUTH_HEADER.len(), path, line)?;
-        let mut v = [0.0; 24];
-        let mut flags = [false; 2];
-        for (k, (slot, name)) in v.iter_mut().zip(TRUTH_HEADER).enumerate() {
-            match k {
-                STANCE => flags[0] = text::label(&record, k, name, path, line)?,
-                SATURATED => flags[1] = text::label(&record, k, name, path, line)?,
-                _ => *slot = text::number(&record, k, name, path, line)?,
+        let (v, flags) = text::parse_line(&mut reader, &record, |record| {
+            text::check_count(record, TRUTH_HEADER.len(), path, line)?;
+            let mut v = [0.0; 24];
+            let mut flags = [false; 2];
+            for (k, (slot, name)) in v.iter_mut().zip(TRUTH_HEADER).enumerate() {
+                match k {
+                    STANCE => flags[0] = text::label(record, k, name, path, line)?,
+                    SATURATED => flags[1] = text::label(record, k, name, path, line)?,
+                    _ => *slot = text::number(record, k, name, path, line)?,
+                }
             }
-        }
+            Ok((v, flags))
+        })?;
         let [t, _, _, _, _, _, _, qw, qx, qy, qz, _roll, _pitch, _yaw, _, angle, rate, ..] = v;
         text::check_increasing(rows.last().map(|r| r.t), t, path, line)?;
         let q = Quaternion::new(qw, qx, qy, qz);

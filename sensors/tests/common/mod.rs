@@ -220,3 +220,30 @@ impl PyShoeData {
         ])
     }
 }
+
+/// The MAT file `bytes` (as [`write_mat`] writes it, or a real uncompressed file) with
+/// the top-level elements `which(k)` re-encoded as `miCOMPRESSED` (zlib) elements, as
+/// MATLAB ≥ 7 writes them: the compressed data are the element's tag and body.
+pub fn compress_elements(bytes: &[u8], which: impl Fn(usize) -> bool) -> Vec<u8> {
+    use std::io::Write;
+    let mut out = bytes[..128].to_vec();
+    let mut pos = 128;
+    let mut k = 0;
+    while pos + 8 <= bytes.len() {
+        let n = u32::from_le_bytes(bytes[pos + 4..pos + 8].try_into().unwrap()) as usize;
+        let end = (pos + 8 + n).min(bytes.len());
+        let element = &bytes[pos..end];
+        if which(k) {
+            let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+            z.write_all(element).unwrap();
+            let z = z.finish().unwrap();
+            tag(&mut out, 15, z.len());
+            out.extend_from_slice(&z);
+        } else {
+            out.extend_from_slice(element);
+        }
+        pos = end;
+        k += 1;
+    }
+    out
+}
