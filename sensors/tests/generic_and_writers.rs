@@ -131,7 +131,10 @@ fn generic_csv_errors_name_line_and_column() {
     assert!(matches!(e, LogError::NonMonotonic { .. }));
     let e = err_at(read("dup.csv", &replace_field(&good, 7, 1, "0.04")), 7, Some(1));
     assert!(matches!(e, LogError::DuplicateTimestamp { .. }));
+    // Cut inside the last line (no final newline) vs. a short line ended by one.
     let e = err_at(read("trunc.csv", &(good.clone() + "0.2,0.01,0.02")), 22, None);
+    assert!(matches!(e, LogError::TruncatedLastLine { ref detail, .. } if detail == "3 of 7 fields"));
+    let e = err_at(read("short.csv", &(good.clone() + "0.2,0.01,0.02\n")), 22, None);
     assert!(matches!(
         e,
         LogError::ColumnCount {
