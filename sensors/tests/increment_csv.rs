@@ -110,6 +110,8 @@ fn bad_increment_files_name_line_and_column() {
     let e = err_at(read("dup.csv", &dup), 11, Some(2));
     assert!(matches!(e, LogError::DuplicateTimestamp { .. }));
     let e = err_at(read("trunc.csv", &(good.clone() + "2.62,2.64,0.1")), 33, None);
+    assert!(matches!(e, LogError::TruncatedLastLine { ref detail, .. } if detail == "3 of 8 fields"));
+    let e = err_at(read("short.csv", &(good.clone() + "2.62,2.64,0.1\n")), 33, None);
     assert!(matches!(
         e,
         LogError::ColumnCount {
