@@ -226,12 +226,16 @@ impl PyShoeData {
 /// MATLAB ≥ 7 writes them: the compressed data are the element's tag and body.
 pub fn compress_elements(bytes: &[u8], which: impl Fn(usize) -> bool) -> Vec<u8> {
     use std::io::Write;
-    let mut out = bytes[..128].to_vec();
+    // Also used on mutated files: whatever the tags say, nothing here may panic.
+    let Some(head) = bytes.get(..128) else {
+        return bytes.to_vec();
+    };
+    let mut out = head.to_vec();
     let mut pos = 128;
     let mut k = 0;
     while pos + 8 <= bytes.len() {
         let n = u32::from_le_bytes(bytes[pos + 4..pos + 8].try_into().unwrap()) as usize;
-        let end = (pos + 8 + n).min(bytes.len());
+        let end = pos.saturating_add(8).saturating_add(n).min(bytes.len());
         let element = &bytes[pos..end];
         if which(k) {
             let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
