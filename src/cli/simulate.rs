@@ -341,6 +341,155 @@ fn parse_lever_arm_mm(s: &str) -> Result<LeverArmMm, String> {
     Ok(LeverArmMm(v))
 }
 
+/// `--rate` range \[Hz\]: from a slow logger to well above any foot-mounted IMU.
+pub const RATE_HZ: (f64, f64) = (1.0, 10_000.0);
+/// `--laps` at most (the paper walks 20; 1000 paper laps last about 18 hours).
+pub const MAX_LAPS: usize = 1000;
+/// Samples a run may hold (memory: about 60 bytes a sample are kept until the IMU CSV
+/// is written, so at most about 0.6 GB; the truth CSV alone is about 4 GB then).
+pub const MAX_SAMPLES: usize = 10_000_000;
+/// `--rotation-rate` range \[deg/s\] (10 turns a second; the paper's unit clips at
+/// 1200 °/s).
+pub const ROTATION_RATE_DEG_S: (f64, f64) = (-3600.0, 3600.0);
+/// `--jitter` range \[% of the rate\].
+pub const JITTER_PERCENT: (f64, f64) = (0.0, 100.0);
+/// Range of each `--lever-arm-mm` component \[mm\].
+pub const LEVER_ARM_MM: (f64, f64) = (-1000.0, 1000.0);
+/// `--reverse-every` range \[s\].
+pub const REVERSE_EVERY_S: (f64, f64) = (0.01, 100_000.0);
+/// `--index-flip` range \[s\].
+pub const INDEX_FLIP_S: (f64, f64) = (0.01, 3600.0);
+/// `--index-dwell` range \[s\].
+pub const INDEX_DWELL_S: (f64, f64) = (0.0, 3600.0);
+
+/// A number as typed back in a message: plain, or in exponent form when very large or
+/// very small (so `1e300` is not shown with 300 digits).
+fn shown(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && !(1e-3..1e6).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
+/// `value` of `option` inside `range` (inclusive; NaN is outside), else an error naming
+/// the option and the range.
+fn in_range(option: &'static str, value: f64, range: (f64, f64), unit: &str) -> Result<(), CliError> {
+    if (range.0..=range.1).contains(&value) {
+        Ok(())
+    } else {
+        Err(invalid(
+            option,
+            format!(
+                "must be between {} and {} {unit}, got {}",
+                range.0,
+                range.1,
+                shown(value)
+            ),
+        ))
+    }
+}
+
+fn too_many_samples(args: &SimulateArgs, duration: f64, samples: f64) -> CliError {
+    invalid(
+        "--rate",
+        format!(
+            "{} Hz over the {duration:.0} s walk gives {samples:.0} samples, more than the \
+             {MAX_SAMPLES} allowed; lower --rate or --laps",
+            args.rate
+        ),
+    )
+}
+
+/// Refuses, before the scenario is built, a run that would clearly exceed
+/// [`MAX_SAMPLES`]: the walk's duration is extrapolated from one and two laps (a long
+/// walk takes a while to build only to be refused).
+fn check_estimated_sample_count(args: &SimulateArgs, laps: usize) -> Result<(), CliError> {
+    let duration = |laps: usize| {
+        args.scenario
+            .builder(laps)
+            .rotation(RotationScheme::Off)
+            .build()
+            .map(|s| s.duration())
+    };
+    let (one, two) = (duration(1)?, duration(2)?);
+    let estimate = one + (two - one).max(0.0) * (laps.saturating_sub(1)) as f64;
+    let samples = estimate * args.rate;
+    // Margin: the exact count is checked once the scenario is built.
+    if samples > 1.05 * MAX_SAMPLES as f64 {
+        return Err(too_many_samples(args, estimate, samples));
+    }
+    Ok(())
+}
+
+/// Refuses a run whose sample count (rate × duration) exceeds [`MAX_SAMPLES`] (or is
+/// below 2), before anything is allocated or written.
+fn check_sample_count(args: &SimulateArgs, scenario: &Scenario) -> Result<usize, CliError> {
+    let duration = scenario.duration();
+    let samples = duration * args.rate;
+    if !(samples.is_finite() && samples < MAX_SAMPLES as f64) {
+        return Err(too_many_samples(args, duration, samples));
+    }
+    let n = scenario.sample_count();
+    if !(2..=MAX_SAMPLES).contains(&n) {
+        return Err(invalid(
+            "--rate",
+            format!("gives {n} samples; between 2 and {MAX_SAMPLES} are needed"),
+        ));
+    }
+    Ok(n)
+}
+
+/// The output files, written under temporary names in the output directory and renamed
+/// into place only once all are complete: a failed run leaves no partial file (and the
+/// files of an earlier run stay as they were). Dropped before [`commit`](Self::commit),
+/// it removes the temporary files.
+struct Staged {
+    /// (temporary, final) paths.
+    files: Vec<(PathBuf, PathBuf)>,
+    committed: bool,
+}
+
+impl Staged {
+    fn new(dir: &Path, names: &[&str]) -> Self {
+        let pid = std::process::id();
+        Self {
+            files: names
+                .iter()
+                .map(|name| (dir.join(format!(".{name}.{pid}.partial")), dir.join(name)))
+                .collect(),
+            committed: false,
+        }
+    }
+
+    /// The temporary path of file `k`.
+    fn tmp(&self, k: usize) -> PathBuf {
+        self.files.get(k).map(|(t, _)| t.clone()).unwrap_or_default()
+    }
+
+    fn commit(mut self) -> Result<(), CliError> {
+        for (tmp, path) in &self.files {
+            fs::rename(tmp, path).map_err(|source| CliError::Write {
+                path: path.clone(),
+                source,
+            })?;
+        }
+        self.committed = true;
+        Ok(())
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if !self.committed {
+            for (tmp, _) in &self.files {
+                // Absent if never created or already renamed: nothing to do then.
+                let _ = fs::remove_file(tmp);
+            }
+        }
+    }
+}
+
 fn invalid(option: &'static str, reason: impl Into<String>) -> CliError {
     CliError::InvalidOption {
         option,
@@ -366,24 +515,43 @@ pub struct Resolved {
 impl SimulateArgs {
     /// Checks the options and resolves the defaults that depend on the scenario.
     pub fn resolve(&self) -> Result<Resolved, CliError> {
-        if !(self.rate.is_finite() && self.rate > 0.0) {
+        in_range("--rate", self.rate, RATE_HZ, "Hz")?;
+        in_range(
+            "--rotation-rate",
+            self.rotation_rate,
+            ROTATION_RATE_DEG_S,
+            "deg/s",
+        )?;
+        in_range("--jitter", self.jitter, JITTER_PERCENT, "%")?;
+        for (axis, x) in ["X", "Y", "Z"].iter().zip(self.lever_arm_mm.0) {
+            if !(LEVER_ARM_MM.0..=LEVER_ARM_MM.1).contains(&x) {
+                return Err(invalid(
+                    "--lever-arm-mm",
+                    format!(
+                        "each component must be between {} and {} mm, got {axis} = {x}",
+                        LEVER_ARM_MM.0, LEVER_ARM_MM.1
+                    ),
+                ));
+            }
+        }
+        in_range("--reverse-every", self.reverse_every, REVERSE_EVERY_S, "s")?;
+        if !(self.index_step.is_finite() && self.index_step != 0.0 && self.index_step.abs() <= 360.0) {
             return Err(invalid(
-                "--rate",
-                format!("must be a finite rate > 0 Hz, got {}", self.rate),
+                "--index-step",
+                format!(
+                    "must be a non-zero angle between -360 and 360 deg, got {}",
+                    self.index_step
+                ),
             ));
         }
-        if !self.rotation_rate.is_finite() {
-            return Err(invalid("--rotation-rate", "must be finite"));
-        }
-        if !(self.jitter.is_finite() && (0.0..=100.0).contains(&self.jitter)) {
-            return Err(invalid(
-                "--jitter",
-                format!("must be between 0 and 100 %, got {}", self.jitter),
-            ));
-        }
+        in_range("--index-flip", self.index_flip, INDEX_FLIP_S, "s")?;
+        in_range("--index-dwell", self.index_dwell, INDEX_DWELL_S, "s")?;
         let laps = self.laps.unwrap_or(self.scenario.default_laps());
-        if laps == 0 {
-            return Err(invalid("--laps", "must be at least 1"));
+        if !(1..=MAX_LAPS).contains(&laps) {
+            return Err(invalid(
+                "--laps",
+                format!("must be between 1 and {MAX_LAPS}, got {laps}"),
+            ));
         }
         let rotation_name = self.rotation.unwrap_or(match self.scenario {
             ScenarioName::PaperTrial => RotationName::Paper,
@@ -404,32 +572,16 @@ impl SimulateArgs {
                 }
                 RotationScheme::OnForLaps { rate, laps: laps / 2 }
             }
-            RotationName::Reversing => {
-                if !(self.reverse_every.is_finite() && self.reverse_every > 0.0) {
-                    return Err(invalid("--reverse-every", "must be a finite time > 0 s"));
-                }
-                RotationScheme::Reversing {
-                    rate,
-                    half_period: self.reverse_every,
-                }
-            }
-            RotationName::Indexing => {
-                if !(self.index_step.is_finite() && self.index_step != 0.0) {
-                    return Err(invalid("--index-step", "must be a finite, non-zero angle"));
-                }
-                if !(self.index_flip.is_finite() && self.index_flip > 0.0) {
-                    return Err(invalid("--index-flip", "must be a finite time > 0 s"));
-                }
-                if !(self.index_dwell.is_finite() && self.index_dwell >= 0.0) {
-                    return Err(invalid("--index-dwell", "must be a finite time >= 0 s"));
-                }
-                RotationScheme::Indexing {
-                    step: self.index_step.to_radians(),
-                    flip_duration: self.index_flip,
-                    dwell: self.index_dwell,
-                    alternate: !self.index_accumulate,
-                }
-            }
+            RotationName::Reversing => RotationScheme::Reversing {
+                rate,
+                half_period: self.reverse_every,
+            },
+            RotationName::Indexing => RotationScheme::Indexing {
+                step: self.index_step.to_radians(),
+                flip_duration: self.index_flip,
+                dwell: self.index_dwell,
+                alternate: !self.index_accumulate,
+            },
         };
         let scale_misalignment = match self.scale_misalignment {
             Some(s) => s == Switch::On,
@@ -531,20 +683,46 @@ enum Measured {
     Increments(Vec<ImuIncrementSample>),
 }
 
-/// Runs `estim simulate`.
+/// Runs `estim simulate`. Every option is range-checked and the sample count bounded
+/// before anything is written; the files appear only when all three are complete, and
+/// an output directory this run created is removed again if the run fails.
 pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let resolved = args.resolve()?;
+    check_estimated_sample_count(args, resolved.laps)?;
     let scenario = args.builder(&resolved).build()?;
-    let mut errors = match resolved.error_model {
+    let n = check_sample_count(args, &scenario)?;
+    let errors = match resolved.error_model {
         Some(model) => Some(model.simulator(args.rate, args.seed)?),
         None => None,
     };
+    let created = !args.out.exists();
     create_dir(&args.out)?;
-    let (imu_path, truth_path, meta_path) = (
-        args.out.join(IMU_FILE),
-        args.out.join(TRUTH_FILE),
-        args.out.join(META_FILE),
-    );
+    let result = simulate_into(args, &resolved, &scenario, n, errors);
+    if result.is_err() && created {
+        // Only succeeds if the directory is empty: nothing else is touched.
+        let _ = fs::remove_dir(&args.out);
+    }
+    result
+}
+
+fn simulate_into(
+    args: &SimulateArgs,
+    resolved: &Resolved,
+    scenario: &Scenario,
+    n: usize,
+    mut errors: Option<estim::sensors::ImuErrorSimulator>,
+) -> Result<(), CliError> {
+    for name in [IMU_FILE, TRUTH_FILE, META_FILE] {
+        let path = args.out.join(name);
+        if path.is_dir() {
+            return Err(CliError::Write {
+                path,
+                source: std::io::Error::other("a directory of that name is in the way"),
+            });
+        }
+    }
+    let staged = Staged::new(&args.out, &[IMU_FILE, TRUTH_FILE, META_FILE]);
+    let (imu_path, truth_path, meta_path) = (staged.tmp(0), staged.tmp(1), staged.tmp(2));
 
     let preset = if args.no_errors {
         "none (--no-errors)".to_string()
@@ -588,7 +766,6 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
     });
     let truth_refs: Vec<&str> = truth_comments.iter().map(String::as_str).collect();
 
-    let n = scenario.sample_count();
     let bar = progress_bar(n, args.quiet);
     bar.set_message("simulating");
     let mut truth = TruthCsvWriter::create(&truth_path, &truth_refs)?;
@@ -707,7 +884,7 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
             turn_on_bias_gyro_rad_s: turn_on.gyro.into(),
             turn_on_bias_accel_m_s2: turn_on.accel.into(),
         },
-        rotation: args.rotation_meta(&resolved),
+        rotation: args.rotation_meta(resolved),
         lever_arm_mm: args.lever_arm_mm.0,
         earth_rate: args.earth_rate,
         gravity_n_m_s2: scenario.gravity_n().into(),
@@ -734,6 +911,7 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
         },
     };
     metadata.write(&meta_path)?;
+    staged.commit()?;
 
     if !args.quiet {
         let mut out = std::io::stdout().lock();
@@ -931,5 +1109,115 @@ mod tests {
             let err = parse(&argv).unwrap().resolve().unwrap_err();
             assert!(err.to_string().contains(option), "{err}");
         }
+    }
+
+    #[test]
+    fn every_numeric_option_is_range_checked_naming_option_and_range() {
+        let cases: [(&[&str], &str, &str); 16] = [
+            (&["--rate", "1e7"], "--rate", "between 1 and 10000 Hz, got 1e7"),
+            (
+                &["--rate", "1e300"],
+                "--rate",
+                "between 1 and 10000 Hz, got 1e300",
+            ),
+            (&["--rate", "0.5"], "--rate", "got 0.5"),
+            (&["--rate", "-100"], "--rate", "got -100"),
+            (&["--rate", "inf"], "--rate", "got inf"),
+            (
+                &["--laps", "4294967297"],
+                "--laps",
+                "between 1 and 1000, got 4294967297",
+            ),
+            (&["--laps", "1001"], "--laps", "between 1 and 1000"),
+            (
+                &["--rotation-rate", "1e6"],
+                "--rotation-rate",
+                "between -3600 and 3600 deg/s",
+            ),
+            (&["--jitter", "101"], "--jitter", "between 0 and 100 %"),
+            (&["--lever-arm-mm", "0,0,5000"], "--lever-arm-mm", "got Z = 5000"),
+            (
+                &["--reverse-every", "1e9"],
+                "--reverse-every",
+                "between 0.01 and 100000 s",
+            ),
+            (
+                &["--index-step", "720"],
+                "--index-step",
+                "between -360 and 360 deg",
+            ),
+            (&["--index-step", "0"], "--index-step", "non-zero"),
+            (&["--index-flip", "0"], "--index-flip", "between 0.01 and 3600 s"),
+            (&["--index-dwell", "-1"], "--index-dwell", "between 0 and 3600 s"),
+            (&["--index-dwell", "NaN"], "--index-dwell", "got NaN"),
+        ];
+        for (extra, option, range) in cases {
+            let mut argv = vec!["--scenario", "square-walk"];
+            argv.extend_from_slice(extra);
+            let err = parse(&argv).unwrap().resolve().unwrap_err();
+            let msg = err.to_string();
+            assert!(msg.starts_with(&format!("invalid value for {option}: ")), "{msg}");
+            assert!(msg.contains(range), "{extra:?}: {msg}");
+        }
+        // The bounds themselves are allowed.
+        for extra in [
+            &["--rate", "1"][..],
+            &["--rate", "10000"],
+            &["--laps", "1000"],
+            &["--rotation-rate", "-3600"],
+            &["--lever-arm-mm=-1000,0,1000"],
+            &["--index-dwell", "0"],
+        ] {
+            let mut argv = vec!["--scenario", "square-walk"];
+            argv.extend_from_slice(extra);
+            assert!(parse(&argv).unwrap().resolve().is_ok(), "{extra:?}");
+        }
+    }
+
+    #[test]
+    fn the_sample_count_is_bounded_before_building_and_after() {
+        let args = parse(&["--scenario", "square-walk", "--laps", "1000", "--rate", "10000"]).unwrap();
+        let r = args.resolve().unwrap();
+        let err = check_estimated_sample_count(&args, r.laps).unwrap_err();
+        assert!(
+            err.to_string().contains("more than the 10000000 allowed"),
+            "{err}"
+        );
+        // Just over the cap: the estimate (with its margin) lets it pass, the exact
+        // count of the built scenario refuses it.
+        let sc = Scenario::square_walk_laps(20).build().unwrap();
+        let rate = (1.01 * MAX_SAMPLES as f64 / sc.duration()).round().to_string();
+        let args = parse(&["--scenario", "square-walk", "--laps", "20", "--rate", &rate]).unwrap();
+        let r = args.resolve().unwrap();
+        assert!(check_estimated_sample_count(&args, r.laps).is_ok());
+        let built = args.builder(&r).build().unwrap();
+        assert!(check_sample_count(&args, &built).is_err());
+        let args = parse(&["--scenario", "square-walk", "--rate", "100"]).unwrap();
+        let r = args.resolve().unwrap();
+        let built = args.builder(&r).build().unwrap();
+        assert_eq!(check_sample_count(&args, &built).unwrap(), built.sample_count());
+    }
+
+    #[test]
+    fn staged_files_vanish_unless_committed() {
+        let dir = std::env::temp_dir().join(format!("estim-staged-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        {
+            let staged = Staged::new(&dir, &["a.csv", "b.csv"]);
+            fs::write(staged.tmp(0), "partial").unwrap();
+        }
+        assert_eq!(
+            fs::read_dir(&dir).unwrap().count(),
+            0,
+            "a dropped stage leaves nothing"
+        );
+        let staged = Staged::new(&dir, &["a.csv", "b.csv"]);
+        fs::write(staged.tmp(0), "a").unwrap();
+        fs::write(staged.tmp(1), "b").unwrap();
+        staged.commit().unwrap();
+        assert_eq!(fs::read_to_string(dir.join("a.csv")).unwrap(), "a");
+        assert_eq!(fs::read_to_string(dir.join("b.csv")).unwrap(), "b");
+        assert_eq!(fs::read_dir(&dir).unwrap().count(), 2);
+        fs::remove_dir_all(&dir).unwrap();
     }
 }
