@@ -41,7 +41,8 @@ pub const TRUTH_FILE: &str = "truth.csv";
 pub const META_FILE: &str = "meta.json";
 
 const OUTPUT_HELP: &str = "\
-Output (in --out DIR; existing files of these names are overwritten):
+Output (in --out DIR; existing files of these names are replaced once all three are
+complete; a run that fails leaves no partial file):
   imu.csv    generic IMU CSV, readable by estim-sensors' generic readers; '#' lines
              hold the provenance. With --imu-output rates (generic::read):
              t[s], omega_x..z[rad/s] (gyro, omega_ib^b), f_x..z[m/s^2] (specific force
@@ -85,7 +86,7 @@ pub struct SimulateArgs {
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub seed: u64,
 
-    /// IMU sample rate, Hz.
+    /// IMU sample rate, Hz (1 to 10000; a run holds at most 10 million samples).
     #[arg(
         long,
         value_name = "HZ",
@@ -119,7 +120,7 @@ pub struct SimulateArgs {
     #[arg(long, value_enum, value_name = "ON|OFF")]
     pub scale_misalignment: Option<Switch>,
 
-    /// Number of laps [default: 20 for paper-trial, 1 for square-walk]. For paper-trial
+    /// Number of laps, 1 to 1000 [default: 20 for paper-trial, 1 for square-walk]. For paper-trial
     /// the 3 s stop and the end of the `paper` rotation come after lap N/2.
     #[arg(long, value_name = "N")]
     pub laps: Option<usize>,
@@ -132,7 +133,7 @@ pub struct SimulateArgs {
     #[arg(long, value_enum, value_name = "SCHEME")]
     pub rotation: Option<RotationName>,
 
-    /// Platform rate, deg/s (negative turns the other way).
+    /// Platform rate, deg/s (negative turns the other way; -3600 to 3600).
     #[arg(
         long,
         value_name = "DEG_S",
@@ -145,7 +146,7 @@ pub struct SimulateArgs {
     #[arg(long, value_enum, value_name = "AXIS", default_value_t = Axis::Y)]
     pub rotation_axis: Axis,
 
-    /// Relative RMS rate jitter of a continuously turning platform, % of the rate.
+    /// Relative RMS rate jitter of a continuously turning platform, % of the rate (0 to 100).
     #[arg(
         long,
         value_name = "PERCENT",
@@ -155,7 +156,7 @@ pub struct SimulateArgs {
     pub jitter: f64,
 
     /// Lever arm from the platform axis to the IMU's sensing point, body axes, mm
-    /// (e.g. `--lever-arm-mm=-5,0,10`).
+    /// (e.g. `--lever-arm-mm=-5,0,10`; each -1000 to 1000).
     #[arg(
         long,
         value_name = "X,Y,Z",
@@ -165,11 +166,11 @@ pub struct SimulateArgs {
     )]
     pub lever_arm_mm: LeverArmMm,
 
-    /// Time between reversals of the `reversing` scheme, s.
+    /// Time between reversals of the `reversing` scheme, s (0.01 to 100000).
     #[arg(long, value_name = "S", default_value_t = 10.0, allow_negative_numbers = true)]
     pub reverse_every: f64,
 
-    /// Flip angle of the `indexing` scheme, deg.
+    /// Flip angle of the `indexing` scheme, deg (non-zero, -360 to 360).
     #[arg(
         long,
         value_name = "DEG",
@@ -178,11 +179,11 @@ pub struct SimulateArgs {
     )]
     pub index_step: f64,
 
-    /// Duration of one flip of the `indexing` scheme, s.
+    /// Duration of one flip of the `indexing` scheme, s (0.01 to 3600).
     #[arg(long, value_name = "S", default_value_t = 1.0, allow_negative_numbers = true)]
     pub index_flip: f64,
 
-    /// Still time between flips of the `indexing` scheme, s.
+    /// Still time between flips of the `indexing` scheme, s (0 to 3600).
     #[arg(long, value_name = "S", default_value_t = 10.0, allow_negative_numbers = true)]
     pub index_dwell: f64,
 
