@@ -188,7 +188,8 @@ pub enum LogError {
         /// The CSV parser's message.
         message: String,
     },
-    /// A line with the wrong number of fields (e.g. a truncated last line).
+    /// A line with the wrong number of fields (a last line that the file ends inside is
+    /// [`LogError::TruncatedLastLine`] instead).
     #[error("{location}: expected {expected} columns, found {found}")]
     ColumnCount {
         /// The line.

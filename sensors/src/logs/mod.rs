@@ -26,15 +26,30 @@
 //! A malformed line, NaN or ±∞, a wrong column count, a time stamp that goes back, an
 //! exact duplicate time stamp, an unknown unit, a missing file or variable: each is a
 //! typed [`LogError`] whose [`Location`] names the file, the line (or MAT variable and
-//! row) and, where it applies, the column. No row is ever dropped silently.
+//! row, or MAT variable and byte offset) and, where it applies, the column. No row is
+//! ever dropped silently. In particular:
+//! - a last line that the file ends inside — no final newline, and too few fields or a
+//!   field cut inside a number — is [`LogError::TruncatedLastLine`] (a complete last line
+//!   without a newline is read as any other);
+//! - a finite value that overflows once converted to SI units (1e308 g) is
+//!   [`LogError::ConversionOverflow`], naming line and column; an interval between two
+//!   time stamps that exceeds the `f64` range is an error too;
+//! - a MAT file is checked size by size before anything is read or allocated, and a
+//!   compressed variable is inflated no further than its declared dimensions allow
+//!   ([`LogError::MatTruncated`], [`LogError::MatInflation`], [`LogError::Mat`]).
+//!
+//! No input makes a reader panic, in any build profile (fuzz-style property tests in
+//! `tests/fuzz_readers.rs`), and readers print nothing. Memory: text files are streamed
+//! record by record, and what is held is proportional to the rows kept; a MAT file is
+//! held in memory whole, with the variables read from it.
 //!
 //! ## Duplicate time stamps and gaps
 //! By default ([`Repair::Strict`]) a time stamp equal to its predecessor's is an error.
 //! [`Repair::DropDuplicateTimestamps`] is the documented opt-in repair: a row identical to
 //! one already kept at that time (same time, same values, same labels — the x-io case) is
 //! dropped; distinct rows sharing one time stamp are merged into one sample, values
-//! averaged and labels AND-ed. Both are listed in the [`LoadReport`] with their line
-//! numbers. Gaps — intervals longer than [`ReadOptions::gap_factor`] × the median
+//! averaged (without overflow: the mean of finite values is finite) and labels AND-ed.
+//! Both are listed in the [`LoadReport`] with their line numbers. Gaps — intervals longer than [`ReadOptions::gap_factor`] × the median
 //! interval — are always listed in the report; [`ReadOptions::max_gap_s`] makes a longer
 //! gap an error.
 
@@ -277,7 +292,8 @@ pub struct Recording {
     pub truth: Option<PositionTruth>,
     /// Stance labels, each aligned sample for sample with `imu`.
     pub stance: Vec<StanceLabels>,
-    /// Other named numbers the file holds (e.g. PyShoe's `G_shoe_opt`, `best_error`).
+    /// Other named numbers the file holds (e.g. PyShoe's `G_shoe_opt`, `best_error`), as
+    /// stored (not checked: they may hold NaN).
     pub metadata: Vec<(String, Vec<f64>)>,
     /// What was read, repaired and noticed.
     pub report: LoadReport,
