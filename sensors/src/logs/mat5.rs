@@ -26,10 +26,11 @@
 //!   declared matrix reaches: its inner tag may declare no more than the header read so
 //!   far plus the data parts that the declared dimensions and class allow, and a stream
 //!   that inflates beyond that is refused ([`LogError::MatInflation`]); variables the
-//!   caller does not want are not inflated past their header at all, and no more than
-//!   [`MAX_INFLATED_BYTES`] are inflated per file;
-//! - data are converted to `f64` as they arrive, so memory grows with the data actually
-//!   present, not with what a tag claims.
+//!   caller does not want are not inflated past their header at all;
+//! - a part's byte count must fit in what is left of its element before its data are
+//!   read, and data are converted to `f64` as they arrive (a compressed part's buffer
+//!   grows with the data actually inflated, not with what a tag claims);
+//! - the data read from one file, as `f64`, may not exceed [`MAX_DATA_BYTES`].
 //!
 //! Every error names the file, the byte offset (for a compressed element: the offset of
 //! its tag in the file and the offset inside its inflated data) and, once its name has
@@ -42,9 +43,9 @@ use flate2::read::ZlibDecoder;
 
 use super::error::{Location, LogError};
 
-/// At most this many bytes are inflated from the compressed elements of one file
+/// At most this many bytes of data (as `f64`, 8 bytes an element) are read from one file
 /// (1 GiB: a 200 Hz six-axis log in doubles fills it after about 30 hours).
-pub const MAX_INFLATED_BYTES: u64 = 1 << 30;
+pub const MAX_DATA_BYTES: u64 = 1 << 30;
 
 const HEADER_BYTES: usize = 128;
 const MI_INT8: u32 = 1;
@@ -390,7 +391,7 @@ pub(crate) fn read_variables(
     let mut variables: Vec<Variable> = Vec::new();
     let mut pos = HEADER_BYTES;
     let mut element = 0usize;
-    let mut budget = MAX_INFLATED_BYTES;
+    let mut budget = MAX_DATA_BYTES;
     while pos < bytes.len() {
         let tag_offset = pos as u64;
         let available = (bytes.len() - pos) as u64;
@@ -704,15 +705,24 @@ fn read_matrix_in<'a, R: Read>(
             ),
         ));
     }
-    if w.compressed {
-        if s.end > *budget {
-            return Err(LogError::MatInflation {
-                location: w.at(real_tag.at),
-                limit: *budget,
-            });
-        }
-        *budget -= s.end;
+    if real_tag.small.is_none() && real_tag.bytes > s.remaining() {
+        return Err(w.error(
+            real_tag.at,
+            format!(
+                "the real part declares {} bytes, more than the {} left in its element",
+                real_tag.bytes,
+                s.remaining()
+            ),
+        ));
     }
+    let as_f64 = numel.saturating_mul(8);
+    if as_f64 > *budget {
+        return Err(w.error(
+            real_tag.at,
+            format!("{numel} elements would bring the data read from this file above {MAX_DATA_BYTES} bytes"),
+        ));
+    }
+    *budget -= as_f64;
     let data: Vec<f64> = if let Some(small) = real_tag.small {
         small
             .chunks_exact(size)
@@ -935,6 +945,25 @@ mod tests {
                         offset: 128 + 8 + 16 + 16 + 16,
                         inflated: None
                     }
+                );
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_part_larger_than_its_element_is_refused_before_allocating() {
+        // 2 × (2^31 − 1) uint8 elements: 4 GiB declared (32 GiB as f64) in a tiny file.
+        let mut f = header(true);
+        f.extend(matrix("x", &[2, i32::MAX], &[], true, None));
+        let real_tag = 128 + 8 + 16 + 16 + 16;
+        f[real_tag..real_tag + 4].copy_from_slice(&2u32.to_le_bytes());
+        f[real_tag + 4..real_tag + 8].copy_from_slice(&(u32::MAX - 1).to_le_bytes());
+        match read(&f) {
+            Err(LogError::Mat { location, message }) => {
+                assert!(message.contains("more than the 0 left"), "{message}");
+                assert!(
+                    matches!(location.position, Position::Mat { offset, .. } if offset == real_tag as u64)
                 );
             }
             other => panic!("{other:?}"),
