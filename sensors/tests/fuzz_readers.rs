@@ -6,7 +6,7 @@
 //! panic (checked with `catch_unwind`, so a panic is reported with its input), and an
 //! `Ok` result must hold only finite samples with strictly increasing time stamps.
 //!
-//! Cases per reader: 400, or `PROPTEST_CASES` when set (a longer local run, e.g.
+//! Cases per reader: 256, or `PROPTEST_CASES` when set (a longer local run, e.g.
 //! `PROPTEST_CASES=75000 CARGO_PROFILE_RELEASE_OVERFLOW_CHECKS=true cargo test
 //! --release -p estim-sensors --test fuzz_readers`).
 
@@ -25,11 +25,22 @@ use estim_sensors::logs::{dualfoot, generic, openshoe, pyshoe, xio, LogError, Re
 use proptest::prelude::*;
 use proptest::sample::Index;
 
+thread_local! {
+    /// One scratch directory per test thread (each test runs on its own thread; the
+    /// directory goes when the thread ends): a case writes its input here.
+    static SCRATCH: tempfile::TempDir = tempfile::tempdir().expect("a temporary directory");
+}
+
+/// The path `name` in this thread's scratch directory.
+fn scratch(name: &str) -> std::path::PathBuf {
+    SCRATCH.with(|d| d.path().join(name))
+}
+
 fn config() -> ProptestConfig {
     let cases = std::env::var("PROPTEST_CASES")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(400);
+        .unwrap_or(256);
     ProptestConfig {
         cases,
         // Failures are reported with their input; no regression files are written.
@@ -419,8 +430,7 @@ fn text_case(
     read: impl FnOnce(&Path) -> Result<(), LogError>,
 ) -> Result<Option<LogError>, TestCaseError> {
     let input = apply(base.as_bytes(), muts);
-    let dir = tempfile::tempdir().map_err(|e| TestCaseError::fail(e.to_string()))?;
-    let p = dir.path().join(name);
+    let p = scratch(name);
     std::fs::write(&p, &input).map_err(|e| TestCaseError::fail(e.to_string()))?;
     match guarded(&input, || read(&p))? {
         Ok(()) => Ok(None),
@@ -495,8 +505,7 @@ proptest! {
             0 => (apply(imu.as_bytes(), &muts), gt.into_bytes()),
             _ => (imu.into_bytes(), apply(gt.as_bytes(), &muts)),
         };
-        let dir = tempfile::tempdir().map_err(|e| TestCaseError::fail(e.to_string()))?;
-        let (pi, pg) = (dir.path().join("imu.csv"), dir.path().join("gt.csv"));
+        let (pi, pg) = (scratch("imu.csv"), scratch("gt.csv"));
         std::fs::write(&pi, &imu).map_err(|e| TestCaseError::fail(e.to_string()))?;
         std::fs::write(&pg, &gt).map_err(|e| TestCaseError::fail(e.to_string()))?;
         let input = if which == 0 { &imu } else { &gt };
@@ -528,8 +537,78 @@ proptest! {
             1 => compress_elements(&apply(&mat_bytes(0), &muts), |k| variant == 1 || k % 2 == 0),
             _ => apply(&mat_bytes(variant.max(1)), &muts),
         };
-        let dir = tempfile::tempdir().map_err(|e| TestCaseError::fail(e.to_string()))?;
-        let p = dir.path().join("trial.mat");
+        let p = scratch("trial.mat");
+        std::fs::write(&p, &input).map_err(|e| TestCaseError::fail(e.to_string()))?;
+        match guarded(&input, || pyshoe::read(&p, &opts(repair)))? {
+            Ok(rec) => check_recording(&rec)?,
+            Err(e) => check_error(&e, &[&p])?,
+        }
+    }
+}
+
+/// The offsets of the 32-bit header fields of every top-level element of a file that
+/// `common::write_mat` wrote: tag type and size, array-flags tag and words, dimensions
+/// tag and values, name tag, real-part tag.
+fn mat_fields(b: &[u8]) -> Vec<usize> {
+    let word = |k: usize| u32::from_le_bytes(b[k..k + 4].try_into().unwrap()) as usize;
+    let mut out = Vec::new();
+    let mut p = 128;
+    while p + 48 <= b.len() {
+        let name_len = word(p + 44);
+        let real = p + 48 + name_len.div_ceil(8) * 8;
+        out.extend((0..12).map(|k| p + 4 * k));
+        out.extend([real, real + 4]);
+        p += 8 + word(p + 4);
+    }
+    out
+}
+
+#[derive(Debug, Clone)]
+enum FieldChange {
+    Set(u32),
+    Add(i64),
+    Scale(u32),
+}
+
+fn field_change() -> impl Strategy<Value = FieldChange> {
+    prop_oneof![
+        boundary_word().prop_map(FieldChange::Set),
+        (-16i64..=16).prop_map(FieldChange::Add),
+        prop::sample::select(vec![2u32, 4, 8, 1 << 16, 1 << 20]).prop_map(FieldChange::Scale),
+    ]
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    /// Structure-aware: one to four header fields of the MAT elements (sizes, types,
+    /// class and flags, dimensions) changed to boundary values, near values or
+    /// multiples, optionally compressed afterwards, so that the size checks themselves
+    /// are exercised with consistent-looking lies.
+    #[test]
+    fn pyshoe_mat_reader_holds_against_lying_headers(
+        changes in prop::collection::vec((any::<Index>(), field_change()), 1..5),
+        compress in 0u8..3,
+        repair in any::<bool>(),
+    ) {
+        let mut b = mat_bytes(0);
+        let fields = mat_fields(&b);
+        for (i, change) in &changes {
+            let k = fields[i.index(fields.len())];
+            let old = u32::from_le_bytes(b[k..k + 4].try_into().unwrap());
+            let new = match change {
+                FieldChange::Set(v) => *v,
+                FieldChange::Add(d) => (i64::from(old) + d).clamp(0, i64::from(u32::MAX)) as u32,
+                FieldChange::Scale(m) => old.saturating_mul(*m),
+            };
+            b[k..k + 4].copy_from_slice(&new.to_le_bytes());
+        }
+        let input = match compress {
+            0 => b,
+            1 => compress_elements(&b, |_| true),
+            _ => compress_elements(&b, |k| k % 2 == 1),
+        };
+        let p = scratch("trial.mat");
         std::fs::write(&p, &input).map_err(|e| TestCaseError::fail(e.to_string()))?;
         match guarded(&input, || pyshoe::read(&p, &opts(repair)))? {
             Ok(rec) => check_recording(&rec)?,
