@@ -202,6 +202,9 @@ pub struct NavigatorConfig {
     pub noise: ImuNoise<f64>,
     /// ZUPT σ, m/s per NED axis. Default 0.01 m/s.
     pub zupt_sigma: f64,
+    /// ZUPT σ growth with the detector's statistic T, `σ_k² = σ² + c² T_k`
+    /// ([`ZuptAid::with_statistic_noise`]); 0 (default) for a constant σ.
+    pub zupt_statistic_scale: f64,
     /// ZARU per-sample σ, rad/s; `None` (default) for no ZARU.
     pub zaru_sigma: Option<f64>,
     /// A rotating platform: lever-arm ZUPT, perpendicular-axes ZARU, compensated
@@ -254,6 +257,7 @@ impl Default for NavigatorConfig {
                 },
             ),
             zupt_sigma: DEFAULT_ZUPT_SIGMA,
+            zupt_statistic_scale: 0.0,
             zaru_sigma: None,
             platform: None,
             initial: InitialUncertainty::default(),
@@ -649,7 +653,9 @@ where
     };
     let mut aids: Vec<BoxedAid<E, N>> = vec![Box::new(
         ZuptAid::with_gate(zupt, config.gate_probability, config.max_consecutive_rejections)
-            .map_err(engine_error)?,
+            .map_err(engine_error)?
+            .with_max_position_correction(config.max_recovery_position_correction)
+            .with_statistic_noise(config.zupt_statistic_scale),
     )];
     match (config.zaru_sigma, &config.platform) {
         (None, _) => {}

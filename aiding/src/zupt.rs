@@ -209,6 +209,17 @@ impl<T: RealField + Copy> Zupt<T> {
         })
     }
 
+    /// The same ZUPT with velocity noise σ (m/s per NED axis); the lever arm is kept.
+    ///
+    /// # Errors
+    /// [`StanceUpdateError::InvalidParameter`] unless σ is finite and > 0.
+    pub fn with_sigma(self, sigma: T) -> Result<Self, StanceUpdateError> {
+        Ok(Self {
+            sigma: positive_sigma(sigma, "ZUPT σ")?,
+            ..self
+        })
+    }
+
     /// The velocity noise σ, m/s.
     pub fn sigma(&self) -> T {
         self.sigma

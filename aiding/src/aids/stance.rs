@@ -46,6 +46,7 @@ pub struct ZuptAid {
     gate: ChiSquareGate,
     counter: RejectionCounter,
     max_position_correction: f64,
+    statistic_velocity: f64,
 }
 
 impl ZuptAid {
@@ -69,6 +70,7 @@ impl ZuptAid {
             gate: never_forcing(probability)?,
             counter: RejectionCounter::new(recovery_after),
             max_position_correction: MAX_POSITION_CORRECTION,
+            statistic_velocity: 0.0,
         })
     }
 
@@ -86,6 +88,13 @@ impl ZuptAid {
     /// x-io jump this guards against was 23.7 m.
     pub fn with_max_position_correction(mut self, metres: f64) -> Self {
         self.max_position_correction = metres.abs();
+        self
+    }
+
+    /// The same aid with a velocity noise that follows the detector's statistic T:
+    /// `σ_k² = σ² + c² T_k` (c in m/s per √(statistic unit); 0: off, the default).
+    pub fn with_statistic_noise(mut self, c: f64) -> Self {
+        self.statistic_velocity = if c.is_finite() { c.abs() } else { 0.0 };
         self
     }
 
@@ -110,7 +119,17 @@ where
         }
         let z = self.model.measurement();
         let omega = input.sample.omega_ib_b;
-        let model = OnIns::<_, E::State>::new(&self.model);
+        let c = self.statistic_velocity;
+        let scaled = (c > 0.0 && input.statistic.is_finite() && input.statistic > 0.0)
+            .then(|| {
+                let s = self.model.sigma();
+                self.model
+                    .with_sigma((s * s + c * c * input.statistic).sqrt())
+                    .ok()
+            })
+            .flatten();
+        let zupt = scaled.as_ref().unwrap_or(&self.model);
+        let model = OnIns::<_, E::State>::new(zupt);
         let r = engine.update(&model, &z, &omega, &mut self.gate);
         let recover = match &r {
             Ok(o) => match o.decision {

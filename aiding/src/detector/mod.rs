@@ -75,6 +75,7 @@
 //! of short motion gaps and removal of short stances. It relabels samples — never
 //! drops one — and reports each change ([`FilteredDetection::changes`]).
 
+pub mod adaptive;
 pub mod are;
 pub mod filter;
 pub mod mag;
@@ -88,6 +89,7 @@ use estim_sensors::{ImuLog, ImuSample};
 use nalgebra::RealField;
 use thiserror::Error;
 
+pub use adaptive::{AdaptiveShoe, AdaptiveShoeParams};
 pub use are::Are;
 pub use filter::{ChangeReason, FilteredDetection, LabelChange, StanceFilter};
 pub use mag::Mag;

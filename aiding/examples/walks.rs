@@ -1,0 +1,451 @@
+//! Exploration harness (draft): runs the shared walks with settings given as key=value.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use estim_aiding::detector::{AdaptiveShoe, AdaptiveShoeParams, Shoe};
+use estim_aiding::metrics::{closure_error, horizontal_path, rmse_start_aligned, Horizontal};
+use estim_aiding::navigator::{NavigatorConfig, PedestrianNavigator};
+use estim_models::{BiasModel, GeodeticPosition, ImuNoise};
+use estim_sensors::logs::{dualfoot, openshoe, pyshoe, xio, ReadOptions};
+use estim_sensors::ImuLog;
+use nalgebra::Vector3;
+
+struct Walk {
+    name: &'static str,
+    sensor: &'static str,
+    log: ImuLog,
+    truth: Option<Vec<Horizontal>>,
+}
+
+fn data(rel: &str) -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data")).join(rel)
+}
+
+fn load(only: &str) -> Vec<Walk> {
+    let mut w = Vec::new();
+    let want = |s: &str| only.is_empty() || only.split(',').any(|o| s.contains(o));
+    if want("openshoe") {
+        let r = openshoe::read(
+            data("openshoe-adis16367-820hz/OpenShoeDataSet.txt"),
+            &ReadOptions::default(),
+        )
+        .unwrap();
+        w.push(Walk {
+            name: "openshoe",
+            sensor: "openshoe",
+            log: r.imu,
+            truth: None,
+        });
+    }
+    for (n, f) in [("xio-short", "short_walk.csv"), ("xio-long", "long_walk.csv")] {
+        if want(n) {
+            let r = xio::read(data(&format!("xio-ngimu-400hz/{f}")), &ReadOptions::repairing()).unwrap();
+            let mut log = r.imu;
+            log.z_up_to_z_down().unwrap();
+            w.push(Walk {
+                name: n,
+                sensor: "xio",
+                log,
+                truth: None,
+            });
+        }
+    }
+    for (n, f) in [
+        ("py-48-35", "2017-11-22-11-48-35"),
+        ("py-14-52", "2017-11-27-11-14-52"),
+        ("py-22-01", "2018-02-09-11-22-01"),
+    ] {
+        if want(n) || want("pyshoe") {
+            let r = pyshoe::read(
+                data(&format!("pyshoe-vicon-200hz/{f}.mat")),
+                &ReadOptions::default(),
+            )
+            .unwrap();
+            let tr = r.truth.unwrap();
+            let gt: Vec<Horizontal> = tr.p.iter().map(|p| [p.x, p.y]).collect();
+            let zpath: f64 = tr.p.windows(2).map(|w| (w[1].z - w[0].z).abs()).sum();
+            let zr =
+                tr.p.iter()
+                    .map(|p| p.z)
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), z| {
+                        (a.min(z), b.max(z))
+                    });
+            eprintln!(
+                "{n}: truth horizontal path {:.1} m, vertical path {zpath:.1} m, z range {:.2}..{:.2}",
+                horizontal_path(&gt),
+                zr.0,
+                zr.1
+            );
+            w.push(Walk {
+                name: n,
+                sensor: "pyshoe",
+                log: r.imu,
+                truth: Some(gt),
+            });
+        }
+    }
+    if want("dualfoot") {
+        let gt = data("dualfoot-mocap-60hz/positionGt.csv");
+        let r = dualfoot::read(
+            data("dualfoot-mocap-60hz/imuMeasLeft.csv"),
+            Some(gt.as_path()),
+            dualfoot::Foot::Left,
+            &ReadOptions::default(),
+        )
+        .unwrap();
+        let gt = r.truth.unwrap().p.iter().map(|p| [p.x, p.y]).collect();
+        w.push(Walk {
+            name: "dualfoot",
+            sensor: "dualfoot",
+            log: r.imu,
+            truth: Some(gt),
+        });
+    }
+    w
+}
+
+type Knobs = BTreeMap<String, f64>;
+
+fn base(sensor: &str) -> Knobs {
+    let mut k = Knobs::new();
+    let mut s = |n: &str, v: f64| {
+        k.insert(n.to_string(), v);
+    };
+    // detector
+    s("det", 1.0);
+    s("sa", 0.01);
+    s("sg", 0.1);
+    s("w", 3.0);
+    s("gmin", 5000.0);
+    s("gmax", 5000.0);
+    s("kappa", 1.0);
+    s("pf", 0.0);
+    s("reach", 0.3);
+    s("rate", 0.0);
+    // filter
+    s("vrw", 0.0175);
+    s("arw", 0.0175);
+    s("barw", 0.0);
+    s("bgrw", 0.0);
+    s("p0ba", 0.005);
+    s("p0bg", 0.005);
+    s("p0tilt", 0.1);
+    s("p0yaw", 0.1);
+    s("zupt", 0.01);
+    s("zaru", 0.0);
+    s("zscale", 0.0);
+    s("gate", 0.9999);
+    s("recov", 1.0);
+    s("align", 1.0);
+    match sensor {
+        "pyshoe" => {
+            s("align", 0.5);
+            s("vrw", 0.035);
+            s("arw", 0.035);
+        }
+        "xio" => {
+            s("sg", 0.5);
+            s("gmin", 5e4);
+            s("gmax", 5e4);
+            s("recov", 0.5);
+        }
+        _ => {}
+    }
+    k
+}
+
+fn detector(k: &Knobs) -> estim_aiding::navigator::BoxedDetector {
+    let d = |n: &str| k[n];
+    if d("det") == 0.0 {
+        Box::new(
+            Shoe::new(d("sa"), d("sg").to_radians(), 9.81)
+                .unwrap()
+                .detector(d("w") as usize, d("gmin"))
+                .unwrap(),
+        )
+    } else {
+        Box::new(
+            AdaptiveShoe::new(AdaptiveShoeParams {
+                sigma_a: d("sa"),
+                sigma_g: d("sg").to_radians(),
+                gravity: 9.81,
+                window: d("w") as usize,
+                gamma_min: d("gmin"),
+                gamma_max: d("gmax"),
+                kappa: d("kappa"),
+                peak_fraction: d("pf"),
+                reach: (d("reach") * d("rate")).round() as usize,
+            })
+            .unwrap(),
+        )
+    }
+}
+
+fn config(k: &Knobs) -> NavigatorConfig {
+    let d = |n: &str| k[n];
+    let deg = 1f64.to_radians();
+    let rw = |x: f64| {
+        if x > 0.0 {
+            BiasModel::RandomWalk {
+                density: Vector3::repeat(x),
+            }
+        } else {
+            BiasModel::RandomConstant
+        }
+    };
+    let mut c = NavigatorConfig {
+        noise: ImuNoise::isotropic(d("arw") * deg, d("vrw"), rw(d("bgrw") * deg), rw(d("barw"))),
+        zupt_sigma: d("zupt"),
+        zupt_statistic_scale: d("zscale"),
+        zaru_sigma: (d("zaru") > 0.0).then(|| d("zaru") * deg),
+        gate_probability: d("gate"),
+        max_recovery_position_correction: d("recov"),
+        ..NavigatorConfig::default()
+    };
+    c.initial.position = 1e-5;
+    c.initial.velocity = 1e-5;
+    c.initial.tilt = d("p0tilt") * deg;
+    c.initial.yaw = d("p0yaw") * deg;
+    c.initial.accel_bias = d("p0ba");
+    c.initial.gyro_bias = d("p0bg") * deg;
+    c.alignment.duration = d("align");
+    c
+}
+
+struct Score {
+    metric: f64,
+    line: String,
+}
+
+fn run(w: &Walk, k: &Knobs) -> Score {
+    let start = GeodeticPosition::from_degrees(45.0, 10.0, 0.0);
+    let nav = PedestrianNavigator::from_log(config(k), &w.log, start, 0.0);
+    let mut nav = match nav {
+        Ok(n) => n.with_detector(detector(k)),
+        Err(e) => {
+            return Score {
+                metric: f64::INFINITY,
+                line: format!("{:10} build error {e}", w.name),
+            }
+        }
+    };
+    let traj = match nav.run_log(&w.log) {
+        Ok(t) => t,
+        Err(e) => {
+            return Score {
+                metric: f64::INFINITY,
+                line: format!("{:10} run error {e}", w.name),
+            }
+        }
+    };
+    let p: Vec<Horizontal> = traj.positions_ned().iter().map(|p| [p.x, p.y]).collect();
+    let path = horizontal_path(&p);
+    let z = traj.counts("zupt");
+    let common = format!(
+        "stance {:.3} zupt {}/{}/{} recov {}",
+        traj.stance_fraction(),
+        z.0,
+        z.1,
+        z.2,
+        traj.recoveries()
+    );
+    match &w.truth {
+        Some(gt) => {
+            let gt = &gt[traj.skipped.end..];
+            let r = rmse_start_aligned(&p, gt, 2.0).unwrap();
+            Score {
+                metric: r.rmse_m,
+                line: format!(
+                    "{:10} rmse {:.3} m end {:.3} path {:.1} {common}",
+                    w.name, r.rmse_m, r.end_error_m, path
+                ),
+            }
+        }
+        None => {
+            let c = closure_error(&p).unwrap();
+            let pct = 100.0 * c / path;
+            Score {
+                metric: pct,
+                line: format!(
+                    "{:10} end {:.3} % ({c:.3} m of {path:.1} m) {common}",
+                    w.name, pct
+                ),
+            }
+        }
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut only = String::new();
+    let mut over: Vec<(String, Vec<f64>)> = Vec::new();
+    let mut quiet = false;
+    for a in &args {
+        let (key, val) = a.split_once('=').expect("key=value");
+        match key {
+            "only" => only = val.to_string(),
+            "quiet" => quiet = val == "1",
+            _ => over.push((
+                key.to_string(),
+                val.split(',').map(|v| v.parse().unwrap()).collect(),
+            )),
+        }
+    }
+    let walks = load(&only);
+    if let Some((_, v)) = over.iter().find(|(k, _)| k == "profile") {
+        for w in &walks {
+            println!("== {}", w.name);
+            profile(w, &base(w.sensor), v[0]);
+        }
+        return;
+    }
+    if over.iter().any(|(k, _)| k == "trace") {
+        for w in &walks {
+            let mut k = base(w.sensor);
+            k.insert("rate".into(), w.log.rate_stats().unwrap().median_rate_hz());
+            for (key, v) in over.iter().filter(|(k, _)| k != "trace") {
+                k.insert(key.clone(), v[0]);
+            }
+            println!("== {}", w.name);
+            trace(w, &k);
+        }
+        return;
+    }
+    // Cartesian product of the override lists.
+    let mut combos: Vec<Vec<(String, f64)>> = vec![Vec::new()];
+    for (key, vals) in &over {
+        combos = combos
+            .into_iter()
+            .flat_map(|c| {
+                vals.iter().map(move |v| {
+                    let mut c = c.clone();
+                    c.push((key.clone(), *v));
+                    c
+                })
+            })
+            .collect();
+    }
+    for combo in combos {
+        let label: Vec<String> = combo
+            .iter()
+            .filter(|(k, _)| over.iter().any(|(o, v)| o == k && v.len() > 1))
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect();
+        let mut summary = Vec::new();
+        for w in &walks {
+            let mut k = base(w.sensor);
+            k.insert("rate".into(), w.log.rate_stats().unwrap().median_rate_hz());
+            for (key, v) in &combo {
+                assert!(k.contains_key(key), "unknown knob {key}");
+                k.insert(key.clone(), *v);
+            }
+            let s = run(w, &k);
+            if !quiet {
+                println!("[{}] {}", label.join(" "), s.line);
+            }
+            summary.push(format!("{}={:.3}", w.name, s.metric));
+        }
+        println!("== [{}] {}", label.join(" "), summary.join(" "));
+    }
+}
+
+/// Prints a per-interval profile of a walk: truth speed, the SHOE statistic's min and median.
+#[allow(dead_code)]
+fn profile(w: &Walk, k: &Knobs, every: f64) {
+    use estim_aiding::detector::{detect, SlidingDetector};
+    let shoe = Shoe::new(k["sa"], k["sg"].to_radians(), 9.81).unwrap();
+    let mut det = SlidingDetector::new(shoe, k["w"] as usize, 1.0).unwrap();
+    let d = detect(&mut det, w.log.samples()).unwrap();
+    let s = w.log.samples();
+    let mut i = 0;
+    while i < s.len() {
+        let t0 = s[i].t;
+        let mut j = i;
+        while j < s.len() && s[j].t < t0 + every {
+            j += 1;
+        }
+        let mut st: Vec<f64> = d.statistic[i..j].to_vec();
+        st.sort_by(f64::total_cmp);
+        let gyro_max = s[i..j]
+            .iter()
+            .map(|x| x.omega_ib_b.norm())
+            .fold(0.0, f64::max)
+            .to_degrees();
+        let truth = w.truth.as_ref().map(|gt| {
+            let path: f64 = gt[i..j]
+                .windows(2)
+                .map(|p| ((p[1][0] - p[0][0]).powi(2) + (p[1][1] - p[0][1]).powi(2)).sqrt())
+                .sum();
+            path / (s[j - 1].t - t0).max(1e-9)
+        });
+        println!(
+            "{:7.2} s  truth {:5.2} m/s  gyro max {:6.1} deg/s  T min {:9.3e} p10 {:9.3e} p50 {:9.3e} p90 {:9.3e} max {:9.3e}",
+            t0,
+            truth.unwrap_or(f64::NAN),
+            gyro_max,
+            st[0],
+            st[st.len() / 10],
+            st[st.len() / 2],
+            st[st.len() * 9 / 10],
+            st[st.len() - 1]
+        );
+        i = j;
+    }
+}
+
+/// Prints the detected stance phases of a walk with the threshold in force and the truth speed.
+fn trace(w: &Walk, k: &Knobs) {
+    let mut det = detector(k);
+    let s = w.log.samples();
+    let mut out = Vec::new();
+    for x in s {
+        if let Some(d) = det.push(x).unwrap() {
+            out.push((d, det.threshold()));
+        }
+    }
+    let thr = det.threshold();
+    out.extend(det.flush().into_iter().map(|d| (d, thr)));
+    let speed = |i: usize| -> f64 {
+        w.truth.as_ref().map_or(f64::NAN, |gt| {
+            let a = gt[i.saturating_sub(2)];
+            let b = gt[(i + 2).min(gt.len() - 1)];
+            ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt()
+                / (s[(i + 2).min(s.len() - 1)].t - s[i.saturating_sub(2)].t)
+        })
+    };
+    let mut i = 0;
+    let mut last_end = 0usize;
+    while i < out.len() {
+        if out[i].0.stance {
+            let a = i;
+            while i < out.len() && out[i].0.stance {
+                i += 1;
+            }
+            let tmin = out[a..i]
+                .iter()
+                .map(|o| o.0.statistic)
+                .fold(f64::INFINITY, f64::min);
+            let vmax = (a..i).map(speed).fold(0.0, f64::max);
+            let vmean = (a..i).map(speed).sum::<f64>() / (i - a) as f64;
+            // The truth minimum speed in the motion gap before.
+            let gap_vmin = (last_end..a).map(speed).fold(f64::INFINITY, f64::min);
+            println!(
+                "{:7.3}-{:7.3} s ({:3} smp) Tmin {:9.3e} thr {:9.3e}..{:9.3e} truth v mean {:.3} max {:.3} | gap before {:.3} s, min v {:.3}",
+                out[a].0.t,
+                out[i - 1].0.t,
+                i - a,
+                tmin,
+                out[a].1,
+                out[i - 1].1,
+                vmean,
+                vmax,
+                out[a].0.t - out[last_end.min(out.len() - 1)].0.t,
+                gap_vmin
+            );
+            last_end = i - 1;
+        } else {
+            i += 1;
+        }
+    }
+}
