@@ -135,6 +135,7 @@ fn base(sensor: &str) -> Knobs {
     s("zupt", 0.01);
     s("zaru", 0.0);
     s("zscale", 0.0);
+    s("zarumax", 1e30);
     s("gate", 0.9999);
     s("recov", 1.0);
     s("align", 1.0);
@@ -199,6 +200,7 @@ fn config(k: &Knobs) -> NavigatorConfig {
         zupt_sigma: d("zupt"),
         zupt_statistic_scale: d("zscale"),
         zaru_sigma: (d("zaru") > 0.0).then(|| d("zaru") * deg),
+        zaru_max_statistic: Some(d("zarumax")),
         gate_probability: d("gate"),
         max_recovery_position_correction: d("recov"),
         ..NavigatorConfig::default()
@@ -242,23 +244,59 @@ fn run(w: &Walk, k: &Knobs) -> Score {
     let p: Vec<Horizontal> = traj.positions_ned().iter().map(|p| [p.x, p.y]).collect();
     let path = horizontal_path(&p);
     let z = traj.counts("zupt");
+    let za = traj.counts("zaru");
     let common = format!(
-        "stance {:.3} zupt {}/{}/{} recov {}",
+        "stance {:.3} zupt {}/{}/{} zaru {:?} recov {}",
         traj.stance_fraction(),
         z.0,
         z.1,
         z.2,
+        za,
         traj.recoveries()
     );
     match &w.truth {
         Some(gt) => {
             let gt = &gt[traj.skipped.end..];
             let r = rmse_start_aligned(&p, gt, 2.0).unwrap();
+            let fit = estim_aiding::metrics::rmse_rigid_fit(&p, gt).unwrap();
+            // Similarity scale of the aligned estimate about the start (diagnostic).
+            let (mut num, mut den) = (0.0, 0.0);
+            for (a, b) in r.aligned.iter().zip(gt) {
+                let (ax, ay) = (a[0] - gt[0][0], a[1] - gt[0][1]);
+                let (bx, by) = (b[0] - gt[0][0], b[1] - gt[0][1]);
+                num += ax * bx + ay * by;
+                den += ax * ax + ay * ay;
+            }
+            let scale = num / den;
+            if std::env::var("HEADING").is_ok() {
+                // Heading of the aligned estimate against truth, fitted per 10 s segment.
+                let n = gt.len();
+                let seg = (10.0 * k["rate"]) as usize;
+                let mut a = 0;
+                let mut out = String::new();
+                while a + seg / 2 < n {
+                    let b = (a + seg).min(n);
+                    let (mut sd, mut sc) = (0.0, 0.0);
+                    for i in a..b {
+                        let (ex, ey) = (r.aligned[i][0] - r.aligned[a][0], r.aligned[i][1] - r.aligned[a][1]);
+                        let (tx, ty) = (gt[i][0] - gt[a][0], gt[i][1] - gt[a][1]);
+                        sd += ex * tx + ey * ty;
+                        sc += ex * ty - ey * tx;
+                    }
+                    out += &format!(" {:.1}", sc.atan2(sd).to_degrees());
+                    a = b;
+                }
+                eprintln!("{}: heading offset per 10 s (deg):{out}", w.name);
+            }
             Score {
                 metric: r.rmse_m,
                 line: format!(
-                    "{:10} rmse {:.3} m end {:.3} path {:.1} {common}",
-                    w.name, r.rmse_m, r.end_error_m, path
+                    "{:10} rmse {:.3} m fit {fit:.3} end {:.3} path {:.1}/{:.1} scale {scale:.3} {common}",
+                    w.name,
+                    r.rmse_m,
+                    r.end_error_m,
+                    path,
+                    horizontal_path(gt)
                 ),
             }
         }
@@ -293,6 +331,22 @@ fn main() {
         }
     }
     let walks = load(&only);
+    for w in &walks {
+        let s = w.log.samples();
+        let n = s.iter().take_while(|x| x.t - s[0].t < 1.0).count();
+        let m = s[..n].iter().fold(Vector3::zeros(), |a, x| a + x.omega_ib_b) / n as f64;
+        let f = s[..n].iter().fold(Vector3::zeros(), |a, x| a + x.f_ib_b) / n as f64;
+        let sd = (s[..n].iter().map(|x| (x.omega_ib_b - m).norm_squared()).sum::<f64>() / n as f64 / 3.0).sqrt();
+        let fsd = (s[..n].iter().map(|x| (x.f_ib_b - f).norm_squared()).sum::<f64>() / n as f64 / 3.0).sqrt();
+        eprintln!(
+            "{}: first 1 s ({n} samples): mean gyro {:.3?} deg/s, per-axis sd {:.3} deg/s; |f| {:.4}, f sd {:.4} m/s²",
+            w.name,
+            m.map(f64::to_degrees).as_slice(),
+            sd.to_degrees(),
+            f.norm(),
+            fsd
+        );
+    }
     if let Some((_, v)) = over.iter().find(|(k, _)| k == "profile") {
         for w in &walks {
             println!("== {}", w.name);

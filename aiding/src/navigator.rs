@@ -207,6 +207,9 @@ pub struct NavigatorConfig {
     pub zupt_statistic_scale: f64,
     /// ZARU per-sample σ, rad/s; `None` (default) for no ZARU.
     pub zaru_sigma: Option<f64>,
+    /// The ZARU applies only at stance epochs whose detector statistic is below this
+    /// ([`ZaruAid::with_max_statistic`]); `None` (default): at every stance epoch.
+    pub zaru_max_statistic: Option<f64>,
     /// A rotating platform: lever-arm ZUPT, perpendicular-axes ZARU, compensated
     /// detector. `None` (default) for an IMU fixed to the foot.
     pub platform: Option<Platform<f64>>,
@@ -259,6 +262,7 @@ impl Default for NavigatorConfig {
             zupt_sigma: DEFAULT_ZUPT_SIGMA,
             zupt_statistic_scale: 0.0,
             zaru_sigma: None,
+            zaru_max_statistic: None,
             platform: None,
             initial: InitialUncertainty::default(),
             alignment: AlignmentConfig::default(),
@@ -657,6 +661,7 @@ where
             .with_max_position_correction(config.max_recovery_position_correction)
             .with_statistic_noise(config.zupt_statistic_scale),
     )];
+    let zaru_max = config.zaru_max_statistic.unwrap_or(f64::INFINITY);
     match (config.zaru_sigma, &config.platform) {
         (None, _) => {}
         (Some(s), Some(p)) => aids.push(Box::new(
@@ -665,7 +670,8 @@ where
                 config.gate_probability,
                 config.max_consecutive_rejections,
             )
-            .map_err(engine_error)?,
+            .map_err(engine_error)?
+            .with_max_statistic(zaru_max),
         )),
         (Some(s), None) => aids.push(Box::new(
             ZaruAid::with_gate(
@@ -673,7 +679,8 @@ where
                 config.gate_probability,
                 config.max_consecutive_rejections,
             )
-            .map_err(engine_error)?,
+            .map_err(engine_error)?
+            .with_max_statistic(zaru_max),
         )),
     }
     Ok(aids)

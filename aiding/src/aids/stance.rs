@@ -185,6 +185,7 @@ pub struct ZaruAid<const M: usize> {
     model: Zaru<f64, M>,
     gate: ChiSquareGate,
     counter: RejectionCounter,
+    max_statistic: f64,
 }
 
 impl<const M: usize> ZaruAid<M> {
@@ -211,7 +212,17 @@ impl<const M: usize> ZaruAid<M> {
             model,
             gate: never_forcing(probability)?,
             counter: RejectionCounter::new(recovery_after),
+            max_statistic: f64::INFINITY,
         })
+    }
+
+    /// The same aid applied only at stance epochs whose detector statistic is below
+    /// `max_statistic` (same units as the detector's statistic; default ∞: every
+    /// stance epoch). A foot in stance can still roll a few °/s; the rate is zero
+    /// only when the statistic sits near its noise floor.
+    pub fn with_max_statistic(mut self, max_statistic: f64) -> Self {
+        self.max_statistic = if max_statistic.is_nan() { f64::INFINITY } else { max_statistic };
+        self
     }
 
     /// The same aid under another name.
@@ -231,7 +242,7 @@ where
     }
 
     fn epoch(&mut self, input: &AidInput<'_>, engine: &mut E, events: &mut Vec<NavEvent>) {
-        if !input.stance {
+        if !input.stance || !(input.statistic < self.max_statistic) {
             return;
         }
         let z = self.model.measurement(&input.sample.omega_ib_b);
