@@ -112,20 +112,22 @@ fn base(sensor: &str) -> Knobs {
     let mut s = |n: &str, v: f64| {
         k.insert(n.to_string(), v);
     };
-    // detector
+    // detector (one for every sensor)
     s("det", 1.0);
     s("sa", 0.01);
     s("sg", 0.1);
     s("w", 3.0);
-    s("gmin", 5000.0);
-    s("gmax", 5000.0);
-    s("kappa", 1.0);
-    s("pf", 0.0);
-    s("reach", 0.3);
+    s("gmin", 2000.0);
+    s("gmax", 1e6);
+    s("kappa", 3.0);
+    s("pf", 0.01);
+    s("reach", 0.25);
     s("rate", 0.0);
-    // filter
-    s("vrw", 0.0175);
-    s("arw", 0.0175);
+    // filter: OpenShoe's per-sample process σ, converted to densities at the rate
+    s("qa", 0.5);
+    s("qg", 0.5);
+    s("vrw", 0.0);
+    s("arw", 0.0);
     s("barw", 0.0);
     s("bgrw", 0.0);
     s("p0ba", 0.005);
@@ -142,13 +144,16 @@ fn base(sensor: &str) -> Knobs {
     match sensor {
         "pyshoe" => {
             s("align", 0.5);
-            s("vrw", 0.035);
-            s("arw", 0.035);
+            s("zaru", 0.5);
+            s("zarumax", 150.0);
+            s("p0bg", 0.3);
+        }
+        "dualfoot" => {
+            s("zaru", 0.7);
+            s("zarumax", 300.0);
+            s("p0bg", 0.3);
         }
         "xio" => {
-            s("sg", 0.5);
-            s("gmin", 5e4);
-            s("gmax", 5e4);
             s("recov", 0.5);
         }
         _ => {}
@@ -196,7 +201,12 @@ fn config(k: &Knobs) -> NavigatorConfig {
         }
     };
     let mut c = NavigatorConfig {
-        noise: ImuNoise::isotropic(d("arw") * deg, d("vrw"), rw(d("bgrw") * deg), rw(d("barw"))),
+        noise: ImuNoise::isotropic(
+            if d("arw") > 0.0 { d("arw") } else { d("qg") / d("rate").sqrt() } * deg,
+            if d("vrw") > 0.0 { d("vrw") } else { d("qa") / d("rate").sqrt() },
+            rw(d("bgrw") * deg),
+            rw(d("barw")),
+        ),
         zupt_sigma: d("zupt"),
         zupt_statistic_scale: d("zscale"),
         zaru_sigma: (d("zaru") > 0.0).then(|| d("zaru") * deg),
