@@ -120,7 +120,7 @@ fn base(sensor: &str) -> Knobs {
     s("gmin", 2000.0);
     s("gmax", 1e6);
     s("kappa", 3.0);
-    s("pf", 0.01);
+    s("pf", 0.007);
     s("reach", 0.25);
     s("rate", 0.0);
     // filter: OpenShoe's per-sample process σ, converted to densities at the rate
@@ -181,7 +181,8 @@ fn detector(k: &Knobs) -> estim_aiding::navigator::BoxedDetector {
                 gamma_max: d("gmax"),
                 kappa: d("kappa"),
                 peak_fraction: d("pf"),
-                reach: (d("reach") * d("rate")).round() as usize,
+                reach: d("reach"),
+                sample_rate_hz: d("rate"),
             })
             .unwrap(),
         )
@@ -202,8 +203,16 @@ fn config(k: &Knobs) -> NavigatorConfig {
     };
     let mut c = NavigatorConfig {
         noise: ImuNoise::isotropic(
-            if d("arw") > 0.0 { d("arw") } else { d("qg") / d("rate").sqrt() } * deg,
-            if d("vrw") > 0.0 { d("vrw") } else { d("qa") / d("rate").sqrt() },
+            if d("arw") > 0.0 {
+                d("arw")
+            } else {
+                d("qg") / d("rate").sqrt()
+            } * deg,
+            if d("vrw") > 0.0 {
+                d("vrw")
+            } else {
+                d("qa") / d("rate").sqrt()
+            },
             rw(d("bgrw") * deg),
             rw(d("barw")),
         ),
@@ -288,7 +297,10 @@ fn run(w: &Walk, k: &Knobs) -> Score {
                     let b = (a + seg).min(n);
                     let (mut sd, mut sc) = (0.0, 0.0);
                     for i in a..b {
-                        let (ex, ey) = (r.aligned[i][0] - r.aligned[a][0], r.aligned[i][1] - r.aligned[a][1]);
+                        let (ex, ey) = (
+                            r.aligned[i][0] - r.aligned[a][0],
+                            r.aligned[i][1] - r.aligned[a][1],
+                        );
                         let (tx, ty) = (gt[i][0] - gt[a][0], gt[i][1] - gt[a][1]);
                         sd += ex * tx + ey * ty;
                         sc += ex * ty - ey * tx;
@@ -346,7 +358,13 @@ fn main() {
         let n = s.iter().take_while(|x| x.t - s[0].t < 1.0).count();
         let m = s[..n].iter().fold(Vector3::zeros(), |a, x| a + x.omega_ib_b) / n as f64;
         let f = s[..n].iter().fold(Vector3::zeros(), |a, x| a + x.f_ib_b) / n as f64;
-        let sd = (s[..n].iter().map(|x| (x.omega_ib_b - m).norm_squared()).sum::<f64>() / n as f64 / 3.0).sqrt();
+        let sd = (s[..n]
+            .iter()
+            .map(|x| (x.omega_ib_b - m).norm_squared())
+            .sum::<f64>()
+            / n as f64
+            / 3.0)
+            .sqrt();
         let fsd = (s[..n].iter().map(|x| (x.f_ib_b - f).norm_squared()).sum::<f64>() / n as f64 / 3.0).sqrt();
         eprintln!(
             "{}: first 1 s ({n} samples): mean gyro {:.3?} deg/s, per-axis sd {:.3} deg/s; |f| {:.4}, f sd {:.4} m/s²",

@@ -10,6 +10,32 @@
 //! Both are [`NavigatorConfig`]s for [`PedestrianNavigator::new`](crate::PedestrianNavigator::new)
 //! (15 states); [`foot`] and [`rotating`] build the same for any [`ImuSpec`].
 //!
+//! # The shared walks' sensors: one committed [`SensorSetup`] each
+//! | constructor | sensor (SOURCE.md) | rate | detector | ZARU |
+//! | --- | --- | --- | --- | --- |
+//! | [`openshoe_adis16367`] | OpenShoe ADIS16367 | 820 Hz | [`AdaptiveShoe`], shared | — |
+//! | [`xio_ngimu`] | x-io NGIMU | 400 Hz | shared | — |
+//! | [`pyshoe_microstrain`] | PyShoe MicroStrain | 200 Hz | shared | σ 0.5 °/s, below T = 150 |
+//! | [`dualfoot_mocap`] | dual-foot, unnamed | 60 Hz | shared | σ 0.7 °/s, below T = 300 |
+//!
+//! **The detector** is [`AdaptiveShoeParams::default`] at each sensor's rate:
+//! SHOE with OpenShoe's σ_a = 0.01 m/s², σ_g = 0.1 °/s, W = 3 (`settings.m`), and the
+//! adaptive threshold `clamp(min(κ·floor, ρ·peak), γ_min, γ_max)` over ±0.25 s with
+//! κ = 3, ρ = 0.007, γ_min = 2000, γ_max = 10⁶. Chosen on the three PyShoe VICON trials
+//! (two walks and a fast-gait one) by leave-one-out over a grid of 108 settings
+//! (γ_min ∈ {1, 2, 5}·10³, κ ∈ {2, 3, 5}, ρ ∈ {5, 7, 10, 15}·10⁻³, reach ∈ {0.15,
+//! 0.25, 0.4} s): the setting chosen on any two trials met the third's target
+//! (held out: 0.067, 0.223, 0.080 m against 0.07, 0.25, 0.10 m), and 42 of the 108
+//! met all three. The centre of that plateau is committed, then run unchanged on the
+//! OpenShoe, x-io and dual-foot walks, which it was not chosen on. Sensitivity (one
+//! parameter at a time, `cargo run --release -p estim-aiding --example walks`): see
+//! the README.
+//!
+//! **The filter**: the 15-state low-cost model; process noise OpenShoe's per-sample
+//! σ (0.5 m/s², 0.5 °/s, `settings.m`) converted to densities at the sensor's rate;
+//! biases random constants with tight priors (0.005 m/s², 0.005 °/s) unless the gyro
+//! bias is estimated at rest by a gated ZARU (prior 0.3 °/s, DESIGN §6).
+//!
 //! # Why 15 states and not the 21-state scale-factor model
 //! The unestimated errors of a rotating gx3-25 are scale factor *and* misalignment,
 //! the misalignment (0.05° = 8.7·10⁻⁴) the larger of the two (0.05 % = 5·10⁻⁴).
@@ -128,11 +154,14 @@ use core::f64::consts::PI;
 
 use nalgebra::Vector3;
 
-use estim_models::{BiasModel, ImuNoise, Platform};
+use estim_models::{BiasModel, GeodeticPosition, ImuNoise, Platform};
 use estim_sensors::presets::TriadSpec;
-use estim_sensors::{ImuPreset, ImuSpec, STANDARD_GRAVITY};
+use estim_sensors::{ImuLog, ImuPreset, ImuSpec, STANDARD_GRAVITY};
 
-use crate::navigator::{InitialUncertainty, NavigatorConfig};
+use crate::detector::{AdaptiveShoe, AdaptiveShoeParams, DetectorError};
+use crate::navigator::{
+    BoxedDetector, DefaultNavigator, InitialUncertainty, NavigatorConfig, NavigatorError,
+};
 
 /// The sample rate the gx3-25 setups are configured and validated for, Hz (DESIGN §6).
 pub const GX3_25_SAMPLE_RATE_HZ: f64 = 100.0;
@@ -318,23 +347,231 @@ pub fn rotating_gx3_25(platform_rate: f64) -> NavigatorConfig {
     rotating(&ImuPreset::Gx3_25.spec(), GX3_25_SAMPLE_RATE_HZ, platform_rate)
 }
 
-/// The x-io NGIMU on a foot (`../shared/data/xio-ngimu-400hz`, ~400 Hz): the default
-/// noise and priors with a SHOE detector of σ_a = 0.01 m/s², σ_g = 0.5 °/s, W = 3,
-/// γ = 5·10⁴, and a ZUPT recovery that may move the position 0.5 m at most.
+// ---------------------------------------------------------------------------------
+// The committed settings of the shared walks' sensors.
+// ---------------------------------------------------------------------------------
+
+/// Everything needed to navigate a walk of one sensor: the detector and the filter,
+/// as plain numbers with named fields (every value documented where it is set, in the
+/// sensor's constructor). [`navigator_config`](Self::navigator_config) and
+/// [`detector`](Self::detector) build the parts; [`navigator`](Self::navigator) the
+/// navigator, aligned on the log's first still window.
 ///
-/// How the detector was chosen, per sensor and never per walk: on the **short** walk
-/// only (a closed ~25 m loop), the (σ_g, γ) pair of a small grid (σ_g ∈ {0.1, 0.5} °/s,
-/// γ ∈ {2·10³ … 2·10⁵}) that closes it best (0.05 m). The long walk is held out: it
-/// validates the choice (path 62 m for the stated ~60 m loop).
+/// One setting per sensor, the same for every walk of that sensor, never tuned on a
+/// walk's truth (the PyShoe files' `G_shoe_opt` and friends are not read). The
+/// detector ([`AdaptiveShoe`]) is the same for all four sensors — chosen by
+/// leave-one-out on the three PyShoe trials and validated unchanged on the others —
+/// except for its sample rate.
 ///
-/// # Errors
-/// None in practice (the constants are valid); the detector's constructor is typed.
-pub fn xio_ngimu() -> Result<NavigatorConfig, crate::detector::DetectorError> {
-    let detector =
-        crate::detector::Shoe::new(0.01, 0.5f64.to_radians(), STANDARD_GRAVITY)?.detector(3, 5e4)?;
-    Ok(NavigatorConfig {
-        detector,
+/// # Example
+/// ```
+/// use estim_aiding::setups::pyshoe_microstrain;
+/// use estim_aiding::detector::ZeroVelocityDetector;
+///
+/// let setup = pyshoe_microstrain();
+/// let detector = setup.detector()?;
+/// assert_eq!(detector.latency(), 1 + 50); // W = 3, reach 0.25 s at 200 Hz
+/// assert!(setup.navigator_config().zaru_sigma.is_some());
+/// # Ok::<(), estim_aiding::detector::DetectorError>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorSetup {
+    /// A short name (`openshoe-adis16367`, `xio-ngimu`, `pyshoe-microstrain`,
+    /// `dualfoot-mocap`).
+    pub name: &'static str,
+    /// The sensor's nominal sample rate, Hz (the detector's reach and the process
+    /// noise densities are converted at it).
+    pub sample_rate_hz: f64,
+    /// The stance detector ([`AdaptiveShoe`]); its `sample_rate_hz` is the sensor's.
+    pub detector: AdaptiveShoeParams,
+    /// Process noise of the accelerometer, as OpenShoe states it: the per-sample σ,
+    /// m/s² (density `σ / √f_s`, m/s/√s).
+    pub accel_sigma_per_sample: f64,
+    /// Process noise of the gyro, per-sample σ, rad/s (density `σ / √f_s`, rad/√s).
+    pub gyro_sigma_per_sample: f64,
+    /// ZUPT σ, m/s per NED axis.
+    pub zupt_sigma: f64,
+    /// ZARU per-sample σ, rad/s, or `None` for no ZARU.
+    pub zaru_sigma: Option<f64>,
+    /// The ZARU applies only below this detector statistic (the foot at rest, not
+    /// rolling; [`NavigatorConfig::zaru_max_statistic`]).
+    pub zaru_max_statistic: Option<f64>,
+    /// P0 (biases as random constants: the in-run drift is negligible over these walks).
+    pub initial: InitialUncertainty,
+    /// The initial still period's length, s.
+    pub alignment_duration: f64,
+    /// χ² gate probability of the stance updates.
+    pub gate_probability: f64,
+    /// Largest position correction of a ZUPT recovery, m.
+    pub max_recovery_position_correction: f64,
+}
+
+impl SensorSetup {
+    /// The navigator configuration: the 15-state low-cost model with white process
+    /// noise of densities `σ / √f_s` and random-constant biases, the ZUPT and (if set)
+    /// the gated ZARU; its `detector` field is the same SHOE statistic at the fixed
+    /// threshold γ_min (what [`AdaptiveShoe`] reduces to with κ and ρ off), replaced by
+    /// [`detector`](Self::detector) in [`navigator`](Self::navigator).
+    pub fn navigator_config(&self) -> NavigatorConfig {
+        let root_rate = self.sample_rate_hz.abs().sqrt().max(f64::MIN_POSITIVE);
+        let d = &self.detector;
+        let fixed = crate::detector::Shoe::new(d.sigma_a, d.sigma_g, d.gravity)
+            .and_then(|s| s.detector(d.window.max(1), d.gamma_min))
+            .unwrap_or_else(|_| crate::detector::SlidingDetector::openshoe());
+        let mut config = NavigatorConfig {
+            detector: fixed,
+            noise: ImuNoise::isotropic(
+                self.gyro_sigma_per_sample / root_rate,
+                self.accel_sigma_per_sample / root_rate,
+                BiasModel::RandomConstant,
+                BiasModel::RandomConstant,
+            ),
+            zupt_sigma: self.zupt_sigma,
+            zaru_sigma: self.zaru_sigma,
+            zaru_max_statistic: self.zaru_max_statistic,
+            initial: self.initial,
+            gate_probability: self.gate_probability,
+            max_recovery_position_correction: self.max_recovery_position_correction,
+            ..NavigatorConfig::default()
+        };
+        config.alignment.duration = self.alignment_duration;
+        config
+    }
+
+    /// The stance detector, boxed for
+    /// [`PedestrianNavigator::with_detector`](crate::PedestrianNavigator::with_detector).
+    ///
+    /// # Errors
+    /// As [`AdaptiveShoeParams::validate`].
+    pub fn detector(&self) -> Result<BoxedDetector, DetectorError> {
+        let params = AdaptiveShoeParams {
+            sample_rate_hz: self.sample_rate_hz,
+            ..self.detector
+        };
+        Ok(Box::new(AdaptiveShoe::new(params)?))
+    }
+
+    /// The navigator for `log`, aligned on its first still window
+    /// ([`PedestrianNavigator::from_log`](crate::PedestrianNavigator::from_log)),
+    /// starting at `start` with heading `yaw` (rad), with this setup's detector.
+    ///
+    /// # Errors
+    /// [`NavigatorError::Config`] for an invalid detector setting; as
+    /// [`PedestrianNavigator::from_log`](crate::PedestrianNavigator::from_log).
+    pub fn navigator(
+        &self,
+        log: &ImuLog<f64>,
+        start: GeodeticPosition<f64>,
+        yaw: f64,
+    ) -> Result<DefaultNavigator, NavigatorError> {
+        let detector = self
+            .detector()
+            .map_err(|_| NavigatorError::Config("invalid detector setting"))?;
+        Ok(DefaultNavigator::from_log(self.navigator_config(), log, start, yaw)?.with_detector(detector))
+    }
+}
+
+/// OpenShoe's per-sample process σ of the accelerometer (`settings.m`, `sigma_acc`
+/// = 0.5 m/s²), used for every sensor below.
+pub const OPENSHOE_ACCEL_SIGMA: f64 = 0.5;
+
+/// OpenShoe's per-sample process σ of the gyro (`settings.m`, `sigma_gyro` = 0.5 °/s),
+/// rad/s.
+pub const OPENSHOE_GYRO_SIGMA: f64 = 0.5 * PI / 180.0;
+
+/// The priors and limits every sensor shares: OpenShoe's initial σ (`settings.m`:
+/// position and velocity 10⁻⁵, attitude 0.1°) and tight bias priors of 0.005 m/s² and
+/// 0.005 °/s (the 15-state filter then behaves like OpenShoe's 9-state one where heading
+/// and the z-gyro bias are unobservable, DESIGN §7); ZUPT σ 0.01 m/s (DESIGN §6); gate
+/// p = 0.9999; a 1 s still start (the paper's).
+fn shared(name: &'static str, sample_rate_hz: f64) -> SensorSetup {
+    let deg = PI / 180.0;
+    SensorSetup {
+        name,
+        sample_rate_hz,
+        detector: AdaptiveShoeParams {
+            sample_rate_hz,
+            ..AdaptiveShoeParams::default()
+        },
+        accel_sigma_per_sample: OPENSHOE_ACCEL_SIGMA,
+        gyro_sigma_per_sample: OPENSHOE_GYRO_SIGMA,
+        zupt_sigma: crate::zupt::DEFAULT_ZUPT_SIGMA,
+        zaru_sigma: None,
+        zaru_max_statistic: None,
+        initial: InitialUncertainty {
+            position: 1e-5,
+            velocity: 1e-5,
+            tilt: 0.1 * deg,
+            yaw: 0.1 * deg,
+            accel_bias: 0.005,
+            gyro_bias: 0.005 * deg,
+        },
+        alignment_duration: 1.0,
+        gate_probability: 0.9999,
+        max_recovery_position_correction: 1.0,
+    }
+}
+
+/// With the gyro bias estimated from the still periods: a ZARU of the sensor's
+/// per-sample gyro σ, applied only where the SHOE statistic is below `max_statistic`,
+/// and the gyro-bias prior opened to DESIGN §6's 0.3 °/s so that it can move.
+fn with_zaru(setup: SensorSetup, sigma_deg_s: f64, max_statistic: f64) -> SensorSetup {
+    let deg = PI / 180.0;
+    SensorSetup {
+        zaru_sigma: Some(sigma_deg_s * deg),
+        zaru_max_statistic: Some(max_statistic),
+        initial: InitialUncertainty {
+            gyro_bias: 0.3 * deg,
+            ..setup.initial
+        },
+        ..setup
+    }
+}
+
+/// The OpenShoe unit (Analog Devices ADIS16367, 820 Hz, ±1200 °/s, ±18 g;
+/// `../shared/data/openshoe-adis16367-820hz/SOURCE.md`): the shared detector and
+/// priors, no ZARU. A ZARU gated at 1.5× the still level of its statistic
+/// (≈ 300: per-sample noise 0.72 °/s and 0.076 m/s² on the still start, the
+/// datasheet's 0.8 °/s and 9 mg) changed the closure by < 0.01 %, so it is left out.
+pub fn openshoe_adis16367() -> SensorSetup {
+    shared("openshoe-adis16367", 820.0)
+}
+
+/// The x-io NGIMU on a foot (`../shared/data/xio-ngimu-400hz/SOURCE.md`, ~400 Hz; the
+/// files average 397.5 Hz): the shared detector and priors, no ZARU (with one the short
+/// loop closed 0.26–0.28 % instead of 0.12 %), and a ZUPT recovery that may move the
+/// position 0.5 m at most (the forced-ZUPT jump it guards against was 23.7 m on the
+/// long walk with an earlier detector).
+///
+/// Replaces the earlier setting (SHOE σ_g = 0.5 °/s, γ = 5·10⁴ chosen on the short
+/// walk), which closed the short loop to 0.13 % and the long one to 0.69 %.
+pub fn xio_ngimu() -> SensorSetup {
+    SensorSetup {
         max_recovery_position_correction: 0.5,
-        ..NavigatorConfig::default()
-    })
+        ..shared("xio-ngimu", 400.0)
+    }
+}
+
+/// The MicroStrain unit of the PyShoe VICON trials (3DM-GX3-25 likely, 200 Hz;
+/// `../shared/data/pyshoe-vicon-200hz/SOURCE.md`): the shared detector and priors, a
+/// 0.5 s still start (the trials stand still for 1–1.6 s), and the gyro bias estimated
+/// at rest: ZARU σ 0.5 °/s (the per-sample gyro σ on the trials' still starts,
+/// 0.46–0.58 °/s), applied below a statistic of 150 (1–2× its still level: per-sample
+/// noise 0.02–0.04 m/s² and 0.46–0.58 °/s give `(3W−2)/W (s_f/σ_a)² + 3 (s_ω/σ_g)²`
+/// ≈ 75–140).
+pub fn pyshoe_microstrain() -> SensorSetup {
+    SensorSetup {
+        alignment_duration: 0.5,
+        ..with_zaru(shared("pyshoe-microstrain", 200.0), 0.5, 150.0)
+    }
+}
+
+/// The unnamed 60 Hz unit of the dual-foot recording
+/// (`../shared/data/dualfoot-mocap-60hz/SOURCE.md`): the shared detector and priors and
+/// the gyro bias estimated at rest: ZARU σ 0.7 °/s (per-sample gyro σ on its still
+/// start), applied below a statistic of 300 (1.5× its still level ≈ 200 from 0.70 °/s
+/// and 0.048 m/s²). Without it the heading drifts −16° in the 2-minute walk (a z-gyro
+/// bias of ≈ 0.13 °/s, unobservable under ZUPT alone) and rmse_m is 0.26 m.
+pub fn dualfoot_mocap() -> SensorSetup {
+    with_zaru(shared("dualfoot-mocap", 60.0), 0.7, 300.0)
 }

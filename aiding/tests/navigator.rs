@@ -346,112 +346,14 @@ const OPENSHOE_CLOSURE_BOUND: f64 = 0.015;
 #[cfg(not(debug_assertions))]
 const OPENSHOE_LOOSE_BOUND: f64 = 0.06;
 
-/// Horizontal RMSE after aligning the start position and the initial heading, the
-/// heading fitted over the truth's first 2 m (DESIGN §7).
-#[cfg(not(debug_assertions))]
-fn aligned_rmse(est: &[Vector3<f64>], gt: &[Vector3<f64>]) -> f64 {
-    let e0 = est[0].xy();
-    let g0 = gt[0].xy();
-    let n_fit = gt
-        .iter()
-        .position(|g| (g.xy() - g0).norm() >= 2.0)
-        .unwrap_or(gt.len() - 1)
-        + 1;
-    let (mut s_dot, mut s_cross) = (0.0, 0.0);
-    for (e, g) in est.iter().zip(gt).take(n_fit) {
-        let a = e.xy() - e0;
-        let b = g.xy() - g0;
-        s_dot += a.dot(&b);
-        s_cross += a.x * b.y - a.y * b.x;
-    }
-    let th = s_cross.atan2(s_dot);
-    let r = nalgebra::Rotation2::new(th);
-    let sse: f64 = est
-        .iter()
-        .zip(gt)
-        .map(|(e, g)| (r * (e.xy() - e0) - (g.xy() - g0)).norm_squared())
-        .sum();
-    (sse / est.len() as f64).sqrt()
-}
-
-#[cfg(not(debug_assertions))]
-#[test]
-fn pyshoe_vicon_trials_rmse() {
-    use estim_sensors::logs::{pyshoe, ReadOptions};
-    let mut any = false;
-    for trial in [
-        "2017-11-22-11-48-35",
-        "2018-02-09-11-22-01",
-        "2017-11-27-11-14-52",
-    ] {
-        let Some(path) = common::data_file(&format!("pyshoe-vicon-200hz/{trial}.mat")) else {
-            return;
-        };
-        let rec = pyshoe::read(&path, &ReadOptions::default()).unwrap();
-        let gt = &rec.truth.as_ref().unwrap().p;
-        let best = rec.metadata_value("best_error").unwrap()[0];
-        let log = &rec.imu;
-        let ts = 0.005;
-        for tight in [false, true] {
-            let mut config = NavigatorConfig {
-                // One committed detector for every walk of this sensor: the navigator's
-                // default SHOE (OpenShoe's σ_a, σ_g, W = 3, γ = 5000), not the per-file
-                // threshold the PyShoe files carry (tuned on their VICON truth).
-                detector: SlidingDetector::openshoe(),
-                noise: openshoe_noise(0.5, 0.5f64.to_radians(), ts),
-                zupt_sigma: 0.01,
-                ..NavigatorConfig::default()
-            };
-            config.alignment.duration = 0.5;
-            let config = with_bias_prior(config, tight);
-            let start = GeodeticPosition::from_degrees(43.78, -79.47, 0.0);
-            let mut nav = PedestrianNavigator::from_log(config, log, start, 0.0).unwrap();
-            let traj = nav.run_log(log).unwrap();
-            let p = traj.positions_ned();
-            assert!(
-                traj.skipped.is_empty(),
-                "{trial}: alignment window starts at {}",
-                traj.skipped.end
-            );
-            let rmse = aligned_rmse(&p, gt);
-            println!(
-            "PyShoe {trial}, {} bias prior: horizontal RMSE {rmse:.3} m (stored best_error {best:.3} m), stance fraction {:.3}, \
-             ZUPT applied/rejected/failed {:?}",
-            if tight { "tight" } else { "DESIGN §6" },
-            traj.stance_fraction(),
-            traj.counts("zupt")
-        );
-            let bound = if trial == FAST_GAIT_TRIAL {
-                PYSHOE_FAST_GAIT_BOUND
-            } else {
-                PYSHOE_RMSE_BOUND
-            };
-            assert!(rmse < bound, "{trial}: {rmse}");
-            any = true;
-        }
-    }
-    assert!(any);
-}
-
-/// Horizontal RMSE bound of the normal-gait VICON trials with the one committed
-/// detector, m: measured 0.454 / 0.208 m (DESIGN §6 prior) and 0.439 / 0.193 m (tight),
-/// against stored best_error 0.029 / 0.047 m.
-#[cfg(not(debug_assertions))]
-const PYSHOE_RMSE_BOUND: f64 = 0.6;
-
-/// The fast-gait trial (stance 12–37 % of samples, DESIGN §7): one fixed threshold
-/// cannot serve it and normal gait; with the committed detector it drifts (measured
-/// 4.56 m; OpenShoe's own filter diverges there too, 4.0 m). The bound only catches a
-/// blow-up; adaptive detection is the `estim process` issue's.
-#[cfg(not(debug_assertions))]
-const FAST_GAIT_TRIAL: &str = "2017-11-27-11-14-52";
-#[cfg(not(debug_assertions))]
-const PYSHOE_FAST_GAIT_BOUND: f64 = 8.0;
+// The PyShoe VICON trials, the x-io loops, the OpenShoe figure-eight and the dual-foot
+// walk against their accuracy targets, each with its sensor's committed setting, are in
+// `tests/real_walks.rs` (the per-file threshold the PyShoe files carry is not read).
 
 /// The x-io long walk (≈ 60 m closed loop, SOURCE.md), which does not start still:
 /// the navigator finds its first still window, and the trajectory stays physical — no
 /// position change between consecutive samples above 0.5 m — with the horizontal path
-/// within 15 % of the stated 60 m, on the NGIMU setting chosen on the *short* walk
+/// within 15 % of the stated 60 m, on the committed NGIMU setting
 /// ([`estim_aiding::setups::xio_ngimu`]). Release only (28 k samples).
 #[cfg(not(debug_assertions))]
 #[test]
@@ -464,9 +366,10 @@ fn xio_long_walk_aligns_and_never_teleports() {
     let mut log = rec.imu;
     log.z_up_to_z_down().unwrap();
     let start = GeodeticPosition::from_degrees(51.45, -2.6, 0.0);
-    // The NGIMU setting (detector chosen on the short walk; recovery bound 0.5 m).
-    let mut nav =
-        PedestrianNavigator::from_log(estim_aiding::setups::xio_ngimu().unwrap(), &log, start, 0.0).unwrap();
+    // The committed NGIMU setting (recovery bound 0.5 m).
+    let mut nav = estim_aiding::setups::xio_ngimu()
+        .navigator(&log, start, 0.0)
+        .unwrap();
     let traj = nav.run_log(&log).unwrap();
     let p = traj.positions_ned();
     let path: f64 = p.windows(2).map(|w| (w[1] - w[0]).xy().norm()).sum();

@@ -221,7 +221,11 @@ impl<const M: usize> ZaruAid<M> {
     /// stance epoch). A foot in stance can still roll a few °/s; the rate is zero
     /// only when the statistic sits near its noise floor.
     pub fn with_max_statistic(mut self, max_statistic: f64) -> Self {
-        self.max_statistic = if max_statistic.is_nan() { f64::INFINITY } else { max_statistic };
+        self.max_statistic = if max_statistic.is_nan() {
+            f64::INFINITY
+        } else {
+            max_statistic
+        };
         self
     }
 

@@ -69,6 +69,13 @@
 //! on about 86 % of the samples, the second on about 98 %, as well as a known rate
 //! (`tests/simulator.rs`).
 //!
+//! # A threshold that follows the gait
+//! [`AdaptiveShoe`] runs SHOE with a threshold set per sample from the statistic's
+//! local minimum and maximum over a centred reference window (κ × the valley's floor,
+//! capped at ρ × the swing's peak, clamped to [γ_min, γ_max]), so that one setting
+//! serves walking, running and slow stepping ([`adaptive`] has the equations, the
+//! latency and why).
+//!
 //! # Post-processing
 //! [`StanceFilter`] is an optional, separate filter over the decisions: hysteresis
 //! (stay in stance until the statistic exceeds a second, higher threshold), bridging
