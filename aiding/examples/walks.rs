@@ -394,6 +394,29 @@ fn main() {
         }
         return;
     }
+    if let Some((_, starts)) = over.iter().find(|(k, _)| k == "split") {
+        // Sub-walks: each walk cut to start at t0 (the navigator aligns on the first still
+        // window after it), scored like the whole walk.
+        for w in &walks {
+            let mut k = base(w.sensor);
+            k.insert("rate".into(), w.log.rate_stats().unwrap().median_rate_hz());
+            for &t0 in starts {
+                let s = w.log.samples();
+                let i0 = s.iter().position(|x| x.t - s[0].t >= t0).unwrap_or(s.len());
+                if s.len() - i0 < 1000 {
+                    continue;
+                }
+                let sub = Walk {
+                    name: w.name,
+                    sensor: w.sensor,
+                    log: ImuLog::new(s[i0..].to_vec(), "sub-walk").unwrap(),
+                    truth: w.truth.as_ref().map(|g| g[i0..].to_vec()),
+                };
+                println!("[from {t0} s] {}", run(&sub, &k).line);
+            }
+        }
+        return;
+    }
     // Cartesian product of the override lists.
     let mut combos: Vec<Vec<(String, f64)>> = vec![Vec::new()];
     for (key, vals) in &over {
