@@ -150,7 +150,7 @@ fn base(sensor: &str) -> Knobs {
         }
         "dualfoot" => {
             s("zaru", 0.7);
-            s("zarumax", 300.0);
+            s("zarumax", 200.0);
             s("p0bg", 0.3);
         }
         "xio" => {

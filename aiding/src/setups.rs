@@ -16,7 +16,7 @@
 //! | [`openshoe_adis16367`] | OpenShoe ADIS16367 | 820 Hz | [`AdaptiveShoe`], shared | — |
 //! | [`xio_ngimu`] | x-io NGIMU | 400 Hz | shared | — |
 //! | [`pyshoe_microstrain`] | PyShoe MicroStrain | 200 Hz | shared | σ 0.5 °/s, below T = 150 |
-//! | [`dualfoot_mocap`] | dual-foot, unnamed | 60 Hz | shared | σ 0.7 °/s, below T = 300 |
+//! | [`dualfoot_mocap`] | dual-foot, unnamed | 60 Hz | shared | σ 0.7 °/s, below T = 200 |
 //!
 //! **The detector** is [`AdaptiveShoeParams::default`] at each sensor's rate:
 //! SHOE with OpenShoe's σ_a = 0.01 m/s², σ_g = 0.1 °/s, W = 3 (`settings.m`), and the
@@ -530,9 +530,9 @@ fn with_zaru(setup: SensorSetup, sigma_deg_s: f64, max_statistic: f64) -> Sensor
 
 /// The OpenShoe unit (Analog Devices ADIS16367, 820 Hz, ±1200 °/s, ±18 g;
 /// `../shared/data/openshoe-adis16367-820hz/SOURCE.md`): the shared detector and
-/// priors, no ZARU. A ZARU gated at 1.5× the still level of its statistic
+/// priors, no ZARU. A ZARU gated at 1.5–3× the still level of its statistic
 /// (≈ 300: per-sample noise 0.72 °/s and 0.076 m/s² on the still start, the
-/// datasheet's 0.8 °/s and 9 mg) changed the closure by < 0.01 %, so it is left out.
+/// datasheet's 0.8 °/s and 9 mg) changed the closure by < 0.03 %, so it is left out.
 pub fn openshoe_adis16367() -> SensorSetup {
     shared("openshoe-adis16367", 820.0)
 }
@@ -556,9 +556,9 @@ pub fn xio_ngimu() -> SensorSetup {
 /// `../shared/data/pyshoe-vicon-200hz/SOURCE.md`): the shared detector and priors, a
 /// 0.5 s still start (the trials stand still for 1–1.6 s), and the gyro bias estimated
 /// at rest: ZARU σ 0.5 °/s (the per-sample gyro σ on the trials' still starts,
-/// 0.46–0.58 °/s), applied below a statistic of 150 (1–2× its still level: per-sample
+/// 0.46–0.58 °/s), applied below a statistic of 150 (its still level: per-sample
 /// noise 0.02–0.04 m/s² and 0.46–0.58 °/s give `(3W−2)/W (s_f/σ_a)² + 3 (s_ω/σ_g)²`
-/// ≈ 75–140).
+/// ≈ 75–140; the trials met their targets for gates of 75–600).
 pub fn pyshoe_microstrain() -> SensorSetup {
     SensorSetup {
         alignment_duration: 0.5,
@@ -569,9 +569,10 @@ pub fn pyshoe_microstrain() -> SensorSetup {
 /// The unnamed 60 Hz unit of the dual-foot recording
 /// (`../shared/data/dualfoot-mocap-60hz/SOURCE.md`): the shared detector and priors and
 /// the gyro bias estimated at rest: ZARU σ 0.7 °/s (per-sample gyro σ on its still
-/// start), applied below a statistic of 300 (1.5× its still level ≈ 200 from 0.70 °/s
-/// and 0.048 m/s²). Without it the heading drifts −16° in the 2-minute walk (a z-gyro
+/// start), applied below a statistic of 200 (its still level,
+/// `(3W−2)/W (s_f/σ_a)² + 3 (s_ω/σ_g)²` ≈ 200 from 0.70 °/s and 0.048 m/s²; the
+/// dual-foot walk met its target for gates of 125–350). Without it the heading drifts −16° in the 2-minute walk (a z-gyro
 /// bias of ≈ 0.13 °/s, unobservable under ZUPT alone) and rmse_m is 0.26 m.
 pub fn dualfoot_mocap() -> SensorSetup {
-    with_zaru(shared("dualfoot-mocap", 60.0), 0.7, 300.0)
+    with_zaru(shared("dualfoot-mocap", 60.0), 0.7, 200.0)
 }

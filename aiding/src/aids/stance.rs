@@ -246,7 +246,9 @@ where
     }
 
     fn epoch(&mut self, input: &AidInput<'_>, engine: &mut E, events: &mut Vec<NavEvent>) {
-        if !input.stance || !(input.statistic < self.max_statistic) {
+        // A NaN statistic is not below the gate either.
+        let still = input.statistic.partial_cmp(&self.max_statistic) == Some(core::cmp::Ordering::Less);
+        if !input.stance || !still {
             return;
         }
         let z = self.model.measurement(&input.sample.omega_ib_b);
