@@ -1,12 +1,29 @@
-//! Exploration harness (draft): runs the shared walks with settings given as key=value.
+//! The shared recorded walks (`../shared/data`) with each sensor's committed setting
+//! (`estim_aiding::setups`), and with any of its values overridden — the sweep behind
+//! the sensitivity figures of the README.
+//!
+//! ```text
+//! cargo run --release -p estim-aiding --example walks                     # committed settings
+//! cargo run --release -p estim-aiding --example walks -- pf=0.004,0.007,0.01 reach=0.2,0.25
+//! cargo run --release -p estim-aiding --example walks -- only=pyshoe quiet=1 kappa=2,3,5
+//! cargo run --release -p estim-aiding --example walks -- only=py-14 trace=1   # stance phases
+//! cargo run --release -p estim-aiding --example walks -- only=dualfoot profile=1
+//! ```
+//! Every `KEY=v1,v2,…` is swept (the Cartesian product of all lists); keys (angles in
+//! degrees): detector `sa sg w gmin gmax kappa pf reach rate det` (det=0: the fixed SHOE
+//! at γ_min), filter `qa qg p0ba p0bg p0tilt p0yaw zupt zscale zaru zarumax gate recov
+//! align lat`; `only=` picks walks by name (`openshoe`, `xio`, `pyshoe`, `py-48`,
+//! `dualfoot`, …). One line per walk (`end` % for closed loops, `rmse` m against truth)
+//! and a `==` summary line per setting. The truth is used for scoring only.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use estim_aiding::detector::{AdaptiveShoe, AdaptiveShoeParams, Shoe};
+use estim_aiding::detector::{AdaptiveShoeParams, Shoe};
 use estim_aiding::metrics::{closure_error, horizontal_path, rmse_start_aligned, Horizontal};
-use estim_aiding::navigator::{NavigatorConfig, PedestrianNavigator};
-use estim_models::{BiasModel, GeodeticPosition, ImuNoise};
+use estim_aiding::navigator::{BoxedDetector, NavigatorConfig, PedestrianNavigator};
+use estim_aiding::setups::{self, SensorSetup};
+use estim_models::GeodeticPosition;
 use estim_sensors::logs::{dualfoot, openshoe, pyshoe, xio, ReadOptions};
 use estim_sensors::ImuLog;
 use nalgebra::Vector3;
@@ -24,6 +41,10 @@ fn data(rel: &str) -> PathBuf {
 
 fn load(only: &str) -> Vec<Walk> {
     let mut w = Vec::new();
+    if !data("").is_dir() {
+        eprintln!("SKIP: no shared data at {}", data("").display());
+        return w;
+    }
     let want = |s: &str| only.is_empty() || only.split(',').any(|o| s.contains(o));
     if want("openshoe") {
         let r = openshoe::read(
@@ -107,130 +128,101 @@ fn load(only: &str) -> Vec<Walk> {
 
 type Knobs = BTreeMap<String, f64>;
 
-fn base(sensor: &str) -> Knobs {
-    let mut k = Knobs::new();
-    let mut s = |n: &str, v: f64| {
-        k.insert(n.to_string(), v);
-    };
-    // detector (one for every sensor)
-    s("det", 1.0);
-    s("sa", 0.01);
-    s("sg", 0.1);
-    s("w", 3.0);
-    s("gmin", 2000.0);
-    s("gmax", 1e6);
-    s("kappa", 3.0);
-    s("pf", 0.007);
-    s("reach", 0.25);
-    s("rate", 0.0);
-    // filter: OpenShoe's per-sample process σ, converted to densities at the rate
-    s("qa", 0.5);
-    s("qg", 0.5);
-    s("vrw", 0.0);
-    s("arw", 0.0);
-    s("barw", 0.0);
-    s("bgrw", 0.0);
-    s("p0ba", 0.005);
-    s("p0bg", 0.005);
-    s("p0tilt", 0.1);
-    s("p0yaw", 0.1);
-    s("zupt", 0.01);
-    s("zaru", 0.0);
-    s("zscale", 0.0);
-    s("zarumax", 1e30);
-    s("gate", 0.9999);
-    s("recov", 1.0);
-    s("align", 1.0);
+/// The committed setting of a sensor (`estim_aiding::setups`).
+fn setup(sensor: &str) -> SensorSetup {
     match sensor {
-        "pyshoe" => {
-            s("align", 0.5);
-            s("zaru", 0.5);
-            s("zarumax", 150.0);
-            s("p0bg", 0.3);
-        }
-        "dualfoot" => {
-            s("zaru", 0.7);
-            s("zarumax", 200.0);
-            s("p0bg", 0.3);
-        }
-        "xio" => {
-            s("recov", 0.5);
-        }
-        _ => {}
+        "openshoe" => setups::openshoe_adis16367(),
+        "xio" => setups::xio_ngimu(),
+        "pyshoe" => setups::pyshoe_microstrain(),
+        _ => setups::dualfoot_mocap(),
+    }
+}
+
+/// The knobs of a sensor, read from its committed setting (degrees for angles; 0 or
+/// 1e30 for "off"), so that an override changes exactly one value of it.
+fn base(sensor: &str) -> Knobs {
+    let st = setup(sensor);
+    let d = &st.detector;
+    let i = &st.initial;
+    let deg = |x: f64| x.to_degrees();
+    let mut k = Knobs::new();
+    for (n, v) in [
+        ("det", 1.0),
+        ("sa", d.sigma_a),
+        ("sg", deg(d.sigma_g)),
+        ("w", d.window as f64),
+        ("gmin", d.gamma_min),
+        ("gmax", d.gamma_max),
+        ("kappa", d.kappa),
+        ("pf", d.peak_fraction),
+        ("reach", d.reach),
+        ("rate", st.sample_rate_hz),
+        ("qa", st.accel_sigma_per_sample),
+        ("qg", deg(st.gyro_sigma_per_sample)),
+        ("p0ba", i.accel_bias),
+        ("p0bg", deg(i.gyro_bias)),
+        ("p0tilt", deg(i.tilt)),
+        ("p0yaw", deg(i.yaw)),
+        ("zupt", st.zupt_sigma),
+        ("zscale", 0.0),
+        ("zaru", st.zaru_sigma.map_or(0.0, deg)),
+        ("zarumax", st.zaru_max_statistic.unwrap_or(1e30)),
+        ("gate", st.gate_probability),
+        ("recov", st.max_recovery_position_correction),
+        ("align", st.alignment_duration),
+        ("lat", 45.0),
+    ] {
+        k.insert(n.to_string(), v);
     }
     k
 }
 
-fn detector(k: &Knobs) -> estim_aiding::navigator::BoxedDetector {
-    let d = |n: &str| k[n];
-    if d("det") == 0.0 {
-        Box::new(
-            Shoe::new(d("sa"), d("sg").to_radians(), 9.81)
-                .unwrap()
-                .detector(d("w") as usize, d("gmin"))
-                .unwrap(),
-        )
+/// The setting of `sensor` with the knobs applied.
+fn configured(sensor: &str, k: &Knobs) -> SensorSetup {
+    let rad = |x: f64| x.to_radians();
+    let mut st = setup(sensor);
+    st.sample_rate_hz = k["rate"];
+    st.detector = AdaptiveShoeParams {
+        sigma_a: k["sa"],
+        sigma_g: rad(k["sg"]),
+        window: k["w"] as usize,
+        gamma_min: k["gmin"],
+        gamma_max: k["gmax"],
+        kappa: k["kappa"],
+        peak_fraction: k["pf"],
+        reach: k["reach"],
+        sample_rate_hz: k["rate"],
+        ..st.detector
+    };
+    st.accel_sigma_per_sample = k["qa"];
+    st.gyro_sigma_per_sample = rad(k["qg"]);
+    st.initial.accel_bias = k["p0ba"];
+    st.initial.gyro_bias = rad(k["p0bg"]);
+    st.initial.tilt = rad(k["p0tilt"]);
+    st.initial.yaw = rad(k["p0yaw"]);
+    st.zupt_sigma = k["zupt"];
+    st.zaru_sigma = (k["zaru"] > 0.0).then(|| rad(k["zaru"]));
+    st.zaru_max_statistic = (k["zarumax"] < 1e29).then(|| k["zarumax"]);
+    st.gate_probability = k["gate"];
+    st.max_recovery_position_correction = k["recov"];
+    st.alignment_duration = k["align"];
+    st
+}
+
+/// The detector of the knobs: the setting's adaptive one, or (`det=0`) the fixed SHOE
+/// at γ_min.
+fn detector(sensor: &str, k: &Knobs) -> BoxedDetector {
+    let st = configured(sensor, k);
+    if k["det"] == 0.0 {
+        Box::new(st.navigator_config().detector)
     } else {
-        Box::new(
-            AdaptiveShoe::new(AdaptiveShoeParams {
-                sigma_a: d("sa"),
-                sigma_g: d("sg").to_radians(),
-                gravity: 9.81,
-                window: d("w") as usize,
-                gamma_min: d("gmin"),
-                gamma_max: d("gmax"),
-                kappa: d("kappa"),
-                peak_fraction: d("pf"),
-                reach: d("reach"),
-                sample_rate_hz: d("rate"),
-            })
-            .unwrap(),
-        )
+        st.detector().expect("valid detector knobs")
     }
 }
 
-fn config(k: &Knobs) -> NavigatorConfig {
-    let d = |n: &str| k[n];
-    let deg = 1f64.to_radians();
-    let rw = |x: f64| {
-        if x > 0.0 {
-            BiasModel::RandomWalk {
-                density: Vector3::repeat(x),
-            }
-        } else {
-            BiasModel::RandomConstant
-        }
-    };
-    let mut c = NavigatorConfig {
-        noise: ImuNoise::isotropic(
-            if d("arw") > 0.0 {
-                d("arw")
-            } else {
-                d("qg") / d("rate").sqrt()
-            } * deg,
-            if d("vrw") > 0.0 {
-                d("vrw")
-            } else {
-                d("qa") / d("rate").sqrt()
-            },
-            rw(d("bgrw") * deg),
-            rw(d("barw")),
-        ),
-        zupt_sigma: d("zupt"),
-        zupt_statistic_scale: d("zscale"),
-        zaru_sigma: (d("zaru") > 0.0).then(|| d("zaru") * deg),
-        zaru_max_statistic: Some(d("zarumax")),
-        gate_probability: d("gate"),
-        max_recovery_position_correction: d("recov"),
-        ..NavigatorConfig::default()
-    };
-    c.initial.position = 1e-5;
-    c.initial.velocity = 1e-5;
-    c.initial.tilt = d("p0tilt") * deg;
-    c.initial.yaw = d("p0yaw") * deg;
-    c.initial.accel_bias = d("p0ba");
-    c.initial.gyro_bias = d("p0bg") * deg;
-    c.alignment.duration = d("align");
+fn config(sensor: &str, k: &Knobs) -> NavigatorConfig {
+    let mut c = configured(sensor, k).navigator_config();
+    c.zupt_statistic_scale = k["zscale"];
     c
 }
 
@@ -240,10 +232,10 @@ struct Score {
 }
 
 fn run(w: &Walk, k: &Knobs) -> Score {
-    let start = GeodeticPosition::from_degrees(45.0, 10.0, 0.0);
-    let nav = PedestrianNavigator::from_log(config(k), &w.log, start, 0.0);
+    let start = GeodeticPosition::from_degrees(k["lat"], 10.0, 0.0);
+    let nav = PedestrianNavigator::from_log(config(w.sensor, k), &w.log, start, 0.0);
     let mut nav = match nav {
-        Ok(n) => n.with_detector(detector(k)),
+        Ok(n) => n.with_detector(detector(w.sensor, k)),
         Err(e) => {
             return Score {
                 metric: f64::INFINITY,
@@ -385,7 +377,6 @@ fn main() {
     if over.iter().any(|(k, _)| k == "trace") {
         for w in &walks {
             let mut k = base(w.sensor);
-            k.insert("rate".into(), w.log.rate_stats().unwrap().median_rate_hz());
             for (key, v) in over.iter().filter(|(k, _)| k != "trace") {
                 k.insert(key.clone(), v[0]);
             }
@@ -398,8 +389,7 @@ fn main() {
         // Sub-walks: each walk cut to start at t0 (the navigator aligns on the first still
         // window after it), scored like the whole walk.
         for w in &walks {
-            let mut k = base(w.sensor);
-            k.insert("rate".into(), w.log.rate_stats().unwrap().median_rate_hz());
+            let k = base(w.sensor);
             for &t0 in starts {
                 let s = w.log.samples();
                 let i0 = s.iter().position(|x| x.t - s[0].t >= t0).unwrap_or(s.len());
@@ -440,7 +430,6 @@ fn main() {
         let mut summary = Vec::new();
         for w in &walks {
             let mut k = base(w.sensor);
-            k.insert("rate".into(), w.log.rate_stats().unwrap().median_rate_hz());
             for (key, v) in &combo {
                 assert!(k.contains_key(key), "unknown knob {key}");
                 k.insert(key.clone(), *v);
@@ -501,7 +490,7 @@ fn profile(w: &Walk, k: &Knobs, every: f64) {
 
 /// Prints the detected stance phases of a walk with the threshold in force and the truth speed.
 fn trace(w: &Walk, k: &Knobs) {
-    let mut det = detector(k);
+    let mut det = detector(w.sensor, k);
     let s = w.log.samples();
     let mut out = Vec::new();
     for x in s {
