@@ -202,8 +202,14 @@ pub struct NavigatorConfig {
     pub noise: ImuNoise<f64>,
     /// ZUPT σ, m/s per NED axis. Default 0.01 m/s.
     pub zupt_sigma: f64,
+    /// ZUPT σ growth with the detector's statistic T, `σ_k² = σ² + c² T_k`
+    /// ([`ZuptAid::with_statistic_noise`]); 0 (default) for a constant σ.
+    pub zupt_statistic_scale: f64,
     /// ZARU per-sample σ, rad/s; `None` (default) for no ZARU.
     pub zaru_sigma: Option<f64>,
+    /// The ZARU applies only at stance epochs whose detector statistic is below this
+    /// ([`ZaruAid::with_max_statistic`]); `None` (default): at every stance epoch.
+    pub zaru_max_statistic: Option<f64>,
     /// A rotating platform: lever-arm ZUPT, perpendicular-axes ZARU, compensated
     /// detector. `None` (default) for an IMU fixed to the foot.
     pub platform: Option<Platform<f64>>,
@@ -254,7 +260,9 @@ impl Default for NavigatorConfig {
                 },
             ),
             zupt_sigma: DEFAULT_ZUPT_SIGMA,
+            zupt_statistic_scale: 0.0,
             zaru_sigma: None,
+            zaru_max_statistic: None,
             platform: None,
             initial: InitialUncertainty::default(),
             alignment: AlignmentConfig::default(),
@@ -649,8 +657,11 @@ where
     };
     let mut aids: Vec<BoxedAid<E, N>> = vec![Box::new(
         ZuptAid::with_gate(zupt, config.gate_probability, config.max_consecutive_rejections)
-            .map_err(engine_error)?,
+            .map_err(engine_error)?
+            .with_max_position_correction(config.max_recovery_position_correction)
+            .with_statistic_noise(config.zupt_statistic_scale),
     )];
+    let zaru_max = config.zaru_max_statistic.unwrap_or(f64::INFINITY);
     match (config.zaru_sigma, &config.platform) {
         (None, _) => {}
         (Some(s), Some(p)) => aids.push(Box::new(
@@ -659,7 +670,8 @@ where
                 config.gate_probability,
                 config.max_consecutive_rejections,
             )
-            .map_err(engine_error)?,
+            .map_err(engine_error)?
+            .with_max_statistic(zaru_max),
         )),
         (Some(s), None) => aids.push(Box::new(
             ZaruAid::with_gate(
@@ -667,7 +679,8 @@ where
                 config.gate_probability,
                 config.max_consecutive_rejections,
             )
-            .map_err(engine_error)?,
+            .map_err(engine_error)?
+            .with_max_statistic(zaru_max),
         )),
     }
     Ok(aids)

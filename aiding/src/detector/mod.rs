@@ -69,12 +69,20 @@
 //! on about 86 % of the samples, the second on about 98 %, as well as a known rate
 //! (`tests/simulator.rs`).
 //!
+//! # A threshold that follows the gait
+//! [`AdaptiveShoe`] runs SHOE with a threshold set per sample from the statistic's
+//! local minimum and maximum over a centred reference window (κ × the valley's floor,
+//! capped at ρ × the swing's peak, clamped to [γ_min, γ_max]), so that one setting
+//! serves walking, running and slow stepping ([`adaptive`] has the equations, the
+//! latency and why).
+//!
 //! # Post-processing
 //! [`StanceFilter`] is an optional, separate filter over the decisions: hysteresis
 //! (stay in stance until the statistic exceeds a second, higher threshold), bridging
 //! of short motion gaps and removal of short stances. It relabels samples — never
 //! drops one — and reports each change ([`FilteredDetection::changes`]).
 
+pub mod adaptive;
 pub mod are;
 pub mod filter;
 pub mod mag;
@@ -88,6 +96,7 @@ use estim_sensors::{ImuLog, ImuSample};
 use nalgebra::RealField;
 use thiserror::Error;
 
+pub use adaptive::{AdaptiveShoe, AdaptiveShoeParams};
 pub use are::Are;
 pub use filter::{ChangeReason, FilteredDetection, LabelChange, StanceFilter};
 pub use mag::Mag;
