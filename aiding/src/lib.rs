@@ -33,6 +33,7 @@ pub mod detector;
 pub mod lift;
 pub mod metrics;
 pub mod navigator;
+pub mod settings;
 pub mod setups;
 pub mod zaru;
 pub mod zupt;
