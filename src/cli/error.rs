@@ -3,6 +3,9 @@
 use std::io;
 use std::path::PathBuf;
 
+use estim::aiding::metrics::MetricsError;
+use estim::aiding::settings::SettingsError;
+use estim::aiding::NavigatorError;
 use estim::sensors::logs::LogError;
 use estim::sensors::simulator::SimError;
 use estim::sensors::{ErrorModelError, ImuLogError};
@@ -48,6 +51,37 @@ pub enum CliError {
         /// The cause.
         source: io::Error,
     },
+    /// A file could not be read.
+    #[error("cannot read {}: {source}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: io::Error,
+    },
+    /// The settings could not be loaded or mapped (the message names file and line).
+    #[error(transparent)]
+    Settings(Box<SettingsError>),
+    /// The navigator could not be built or run.
+    #[error("navigator: {0}")]
+    Navigator(#[from] NavigatorError),
+    /// The truth could not be paired with the trajectory.
+    #[error("truth {}: {message}", path.display())]
+    Truth {
+        /// The truth file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// The accuracy figures could not be computed.
+    #[error("metrics: {0}")]
+    Metrics(#[from] MetricsError),
+    /// A plot could not be drawn.
+    #[error(transparent)]
+    Plot(#[from] super::plot::PlotError),
+    /// A broken invariant of the command (a bug), reported instead of a panic.
+    #[error("internal error: {0}")]
+    Internal(&'static str),
     /// Serialising the metadata failed.
     #[error("cannot write {}: {source}", path.display())]
     Json {
@@ -56,6 +90,12 @@ pub enum CliError {
         /// The cause.
         source: serde_json::Error,
     },
+}
+
+impl From<SettingsError> for CliError {
+    fn from(e: SettingsError) -> Self {
+        CliError::Settings(Box::new(e))
+    }
 }
 
 impl From<LogError> for CliError {

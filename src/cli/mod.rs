@@ -5,13 +5,14 @@
 
 mod error;
 mod meta;
-#[allow(dead_code)] // the process and trial commands draw with it
 pub mod plot;
+mod process;
 mod simulate;
 
 use clap::{Parser, Subcommand};
 
 pub use error::CliError;
+pub use process::ProcessArgs;
 pub use simulate::SimulateArgs;
 
 /// The `estim` program.
@@ -38,12 +39,16 @@ pub enum Command {
     /// Simulate a foot-mounted IMU walk (optionally on a rotating platform) and write the
     /// IMU CSV, the truth CSV and a metadata file.
     Simulate(SimulateArgs),
+    /// Navigate a recorded walk: trajectory CSV, effective settings, plots, and the
+    /// accuracy figures (human summary or one JSON object).
+    Process(ProcessArgs),
 }
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Simulate(args) => simulate::run(&args),
+        Command::Process(args) => process::run(&args),
     }
 }
 
