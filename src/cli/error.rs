@@ -62,9 +62,14 @@ pub enum CliError {
     /// The settings could not be loaded or mapped (the message names file and line).
     #[error(transparent)]
     Settings(Box<SettingsError>),
-    /// The navigator could not be built or run.
-    #[error("navigator: {0}")]
-    Navigator(#[from] NavigatorError),
+    /// The navigator could not be built or run on the recording `path`.
+    #[error("{}: navigator: {source}", path.display())]
+    Navigator {
+        /// The recording.
+        path: PathBuf,
+        /// The cause.
+        source: NavigatorError,
+    },
     /// The truth could not be paired with the trajectory.
     #[error("truth {}: {message}", path.display())]
     Truth {

@@ -347,14 +347,17 @@ struct Navigated {
     threshold: f64,
 }
 
-fn navigate(settings: &Settings, input: &Input) -> Result<Navigated, CliError> {
+fn navigate(settings: &Settings, input: &Input, path: &Path) -> Result<Navigated, CliError> {
     let config = settings.navigator_config()?;
     let detectors = DetectorRegistry::builtin();
     let detector = settings.build_detector(&detectors)?;
     let threshold = detector.threshold();
     let start = settings.start_position();
     let yaw = settings.start_yaw();
-    let nav_err = CliError::Navigator;
+    let nav_err = |source| CliError::Navigator {
+        path: path.to_path_buf(),
+        source,
+    };
     match input {
         Input::Rates(log) if settings.filter.smooth => {
             let aids = settings.build_aids(&AidRegistry::<SmoothEngine, 15>::builtin())?;
@@ -387,7 +390,8 @@ fn navigate(settings: &Settings, input: &Input) -> Result<Navigated, CliError> {
             for a in aids {
                 nav.push_aid(a);
             }
-            let epochs = push_all(&mut nav, samples.get(window.start..).unwrap_or(&[]), window.start)?;
+            let epochs = push_all(&mut nav, samples.get(window.start..).unwrap_or(&[]), window.start)
+                .map_err(nav_err)?;
             Ok(Navigated {
                 epochs,
                 first: window.start,
@@ -413,7 +417,8 @@ fn navigate(settings: &Settings, input: &Input) -> Result<Navigated, CliError> {
             for a in aids {
                 nav.push_aid(a);
             }
-            let epochs = push_all(&mut nav, incs.get(window.start..).unwrap_or(&[]), window.start)?;
+            let epochs =
+                push_all(&mut nav, incs.get(window.start..).unwrap_or(&[]), window.start).map_err(nav_err)?;
             Ok(Navigated {
                 epochs,
                 first: window.start,
@@ -429,7 +434,7 @@ fn push_all<P, I>(
     nav: &mut estim::aiding::PedestrianNavigator<Engine, P, I>,
     samples: &[I::Sample],
     offset: usize,
-) -> Result<Vec<Epoch>, CliError>
+) -> Result<Vec<Epoch>, estim::aiding::NavigatorError>
 where
     P: estim::core::ProcessModel<f64, 15, State = InsState<f64>, Input = I::Step>,
     I: ImuInput,
@@ -437,14 +442,14 @@ where
     let bar = progress(samples.len(), "navigating");
     let mut epochs = Vec::with_capacity(samples.len());
     for (k, s) in samples.iter().enumerate() {
-        if let Some(e) = nav.push(s).map_err(CliError::Navigator)? {
+        if let Some(e) = nav.push(s)? {
             epochs.push(e);
         }
         if k % 1024 == 0 {
             bar.set_position(k as u64);
         }
     }
-    epochs.extend(nav.finish().map_err(CliError::Navigator)?);
+    epochs.extend(nav.finish()?);
     bar.finish_and_clear();
     for e in &mut epochs {
         e.index += offset;
@@ -787,7 +792,7 @@ pub fn run(args: &ProcessArgs) -> Result<(), CliError> {
     if settings.input.z_up_to_z_down {
         flip_axes(&mut loaded.input);
     }
-    let nav = navigate(&settings, &loaded.input)?;
+    let nav = navigate(&settings, &loaded.input, &args.file)?;
     let times = loaded.input.times();
     let origin = settings.start_position();
     let rows = rows(&nav, &times, &origin)?;
