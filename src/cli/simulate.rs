@@ -774,6 +774,7 @@ mod tests {
         let cli = super::super::Cli::try_parse_from(argv)?;
         match cli.command {
             super::super::Command::Simulate(a) => Ok(a),
+            other => panic!("not simulate: {other:?}"),
         }
     }
 

@@ -323,8 +323,8 @@ impl HeadingParams {
         let rad = |v: Option<f64>, default: f64| v.map_or(default, f64::to_radians);
         let spacing = match self.spacing_deg {
             None => d.spacing,
-            Some(s) if s == 90.0 => DirectionSpacing::Right,
-            Some(s) if s == 45.0 => DirectionSpacing::Diagonal,
+            Some(90.0) => DirectionSpacing::Right,
+            Some(45.0) => DirectionSpacing::Diagonal,
             Some(s) => return Err(format!("spacing_deg must be 90 or 45, got {s}")),
         };
         let step_variance = match self.step_variance.as_deref() {
