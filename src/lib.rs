@@ -28,7 +28,18 @@
 //! writes a simulated walk — the IMU CSV in the generic format of
 //! [`sensors::logs::generic`] (rate samples, or the Δθ/Δv increments of an integrating
 //! IMU), a truth CSV ([`sensors::logs::truth`]) and a JSON metadata file that records
-//! every option. `estim --help` and `estim simulate --help` list the options.
+//! every option.
+//!
+//! ```text
+//! estim process --format <openshoe|xio|pyshoe-mat|dualfoot|csv|csv-increments> FILE
+//!               [--truth FILE] [--foot left|right] [--filter ekf|iekf|ukf] [--aid NAME…]
+//!               [--smooth] [--config FILE] [--out DIR] [--json]
+//! ```
+//! navigates a recorded walk with the committed settings of its sensor
+//! ([`aiding::settings`]) and writes the trajectory CSV, the effective settings and PNG
+//! plots, with the accuracy figures of [`aiding::metrics`] on stdout (a summary, or one
+//! JSON object). `estim --help`, `estim simulate --help` and `estim process --help` list
+//! the options.
 
 pub use estim_aiding as aiding;
 pub use estim_core as core;

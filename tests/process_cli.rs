@@ -330,6 +330,58 @@ fn without_truth_the_end_error_is_the_closure() {
     );
 }
 
+#[test]
+fn the_smoother_and_increment_input_give_one_row_per_sample() {
+    let w = walk(1);
+    let out = w.dir.path().join("smooth");
+    let v = process(&w, &out, &["--smooth"]);
+    assert_eq!(v["smooth"], serde_json::json!(true));
+    let (_, rows) = csv(&out.join("trajectory.csv"));
+    assert_eq!(rows.len() as u64, v["samples"].as_u64().unwrap());
+    assert!(fs::read_to_string(out.join("config.toml")).unwrap().contains("smooth = true"));
+    check_against_csv(&w, &out, &v);
+
+    let sim = w.dir.path().join("inc");
+    ok(&[
+        "simulate",
+        "--scenario",
+        "square-walk",
+        "--seed",
+        "3",
+        "--imu-output",
+        "increments",
+        "--out",
+        s(&sim),
+    ]);
+    let inc = Walk {
+        imu: w.dir.path().join("inc.csv"),
+        truth: w.dir.path().join("inc-truth.csv"),
+        dir: w.dir,
+    };
+    truncate_csv(&sim.join("imu.csv"), &inc.imu, 1400, 1);
+    truncate_csv(&sim.join("truth.csv"), &inc.truth, 1400, 1);
+    let out = inc.dir.path().join("inc-out");
+    let v = json(&ok(&[
+        "process",
+        "--format",
+        "csv-increments",
+        s(&inc.imu),
+        "--truth",
+        s(&inc.truth),
+        "--out",
+        s(&out),
+        "--json",
+    ]));
+    let (_, rows) = csv(&out.join("trajectory.csv"));
+    assert_eq!(rows.len(), 1400);
+    check_against_csv(&inc, &out, &v);
+    // The smoother needs rate samples: a clear error, not a panic.
+    fails(
+        &["process", "--format", "csv-increments", s(&inc.imu), "--smooth"],
+        &["--smooth", "rate samples"],
+    );
+}
+
 /// One failing run: status 1 (never 101, never 0), nothing on stdout, exactly one line on
 /// stderr containing every `needle`.
 fn fails(args: &[&str], needles: &[&str]) {

@@ -20,6 +20,10 @@
 //!   default), gated ZUPT (lever-arm ZUPT on a platform) and optional ZARU on stance,
 //!   per-sample state, σ, stance flag and update events; [`PedestrianNavigator::run_log`]
 //!   for a whole [`ImuLog`](estim_sensors::ImuLog).
+//! - [`settings`]: the TOML settings of a sensor (one committed file per sensor in
+//!   `aiding/settings/`) mapped to the navigator's configuration, and the detector and
+//!   aid registries (name → factory) through which a settings file names its detector
+//!   and aids.
 //!
 //! Frames and units as in the rest of estim: body frame b = the IMU's sensing axes,
 //! navigation frame n = local-level NED, SI units inside.

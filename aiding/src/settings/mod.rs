@@ -869,6 +869,42 @@ mod tests {
     }
 
     #[test]
+    fn a_user_aid_registers_and_is_built_by_name() {
+        use crate::aid::{Aid, AidInput, NavEvent};
+        type Engine = estim_core::AnyEngine<f64, estim_models::InsState<f64>, 15>;
+        struct Quiet(f64);
+        impl Aid<Engine, 15> for Quiet {
+            fn name(&self) -> &str {
+                "quiet"
+            }
+            fn epoch(&mut self, _: &AidInput<'_>, _: &mut Engine, _: &mut Vec<NavEvent>) {}
+        }
+        #[derive(serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Params {
+            level_m: f64,
+        }
+        let mut registry = AidRegistry::<Engine, 15>::builtin();
+        registry.register("quiet", |t, _| {
+            let p: Params = parse_params(t)?;
+            Ok(Box::new(Quiet(p.level_m)))
+        });
+        let mut s = Settings::builtin("csv").unwrap();
+        let mut table = toml::Table::new();
+        table.insert("level_m".into(), toml::Value::Float(1.5));
+        s.aids.push(Component::new("quiet", table));
+        // Through the text too: the table round-trips.
+        let s = Settings::from_toml(&s.to_toml().unwrap(), "user.toml").unwrap();
+        let aids = s.build_aids(&registry).unwrap();
+        let names: Vec<&str> = aids.iter().map(|a| a.name()).collect();
+        assert_eq!(names, ["zupt", "quiet"]);
+        // The builtin registry does not know it.
+        let e = s.build_aids(&AidRegistry::<Engine, 15>::builtin()).err().unwrap();
+        assert!(e.to_string().contains("no aid named `quiet`"), "{e}");
+        assert!(e.to_string().starts_with("user.toml:"), "{e}");
+    }
+
+    #[test]
     fn selecting_aids_keeps_their_tables() {
         let mut s = Settings::builtin("openshoe").unwrap();
         let zupt = s.aids.iter().find(|c| c.kind == "zupt").cloned().unwrap();
