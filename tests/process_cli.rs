@@ -338,7 +338,9 @@ fn the_smoother_and_increment_input_give_one_row_per_sample() {
     assert_eq!(v["smooth"], serde_json::json!(true));
     let (_, rows) = csv(&out.join("trajectory.csv"));
     assert_eq!(rows.len() as u64, v["samples"].as_u64().unwrap());
-    assert!(fs::read_to_string(out.join("config.toml")).unwrap().contains("smooth = true"));
+    assert!(fs::read_to_string(out.join("config.toml"))
+        .unwrap()
+        .contains("smooth = true"));
     check_against_csv(&w, &out, &v);
 
     let sim = w.dir.path().join("inc");
@@ -473,6 +475,11 @@ fn bad_input_fails_with_one_line_naming_file_line_and_problem() {
     fails(
         &["process", "--format", "csv", s(&good), "--config", s(&cfg)],
         &["bad.toml:3", "bogus_m"],
+    );
+    // A foot for a format without feet.
+    fails(
+        &["process", "--format", "csv", s(&good), "--foot", "left"],
+        &["--foot", "dualfoot"],
     );
     // An unknown aid.
     fails(

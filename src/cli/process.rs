@@ -738,6 +738,15 @@ fn plots(
 
 /// Loads the settings and applies the command line's overrides.
 fn effective_settings(args: &ProcessArgs) -> Result<Settings, CliError> {
+    if args.foot.is_some() && args.format != InputFormat::Dualfoot {
+        return Err(CliError::InvalidOption {
+            option: "--foot",
+            reason: format!(
+                "only --format dualfoot has feet to choose, not {}",
+                args.format.name()
+            ),
+        });
+    }
     let mut settings = match &args.config {
         Some(p) => {
             let text = fs::read_to_string(p).map_err(|source| CliError::Read {
