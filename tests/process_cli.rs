@@ -468,6 +468,22 @@ fn bad_input_fails_with_one_line_naming_file_line_and_problem() {
         &["process", "--format", "pyshoe-mat", s(&p), "--json"],
         &["cut.mat", "byte 128", "truncated"],
     );
+    // A real trial cut in half, when the shared data is there.
+    let trial = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/data/pyshoe-vicon-200hz/2017-11-22-11-48-35.mat"
+    ));
+    match fs::read(trial) {
+        Ok(bytes) => {
+            let p = d.join("half.mat");
+            fs::write(&p, &bytes[..bytes.len() / 2]).unwrap();
+            fails(
+                &["process", "--format", "pyshoe-mat", s(&p)],
+                &["half.mat", "byte", "truncated"],
+            );
+        }
+        Err(_) => eprintln!("SKIP: the cut real trial ({} not found)", trial.display()),
+    }
     // A settings file with an unknown key names its line.
     let cfg = d.join("bad.toml");
     let good = small_csv(d, "ok.csv", "0.02,0,0,0,0,0,-9.81");
