@@ -855,17 +855,24 @@ mod tests {
     #[test]
     fn component_errors_name_the_table_line() {
         let text = Settings::builtin("pyshoe-mat").unwrap().to_toml().unwrap();
-        let bad = text.replacen("kind = \"shoe\"", "kind = \"shoe\"\nwindw_samples = 3", 1);
+        let bad = text.replacen(
+            "kind = \"adaptive-shoe\"",
+            "kind = \"adaptive-shoe\"\nwindw_samples = 3",
+            1,
+        );
         let s = Settings::from_toml(&bad, "z.toml").unwrap();
         let e = s.build_detector(&DetectorRegistry::builtin()).err().unwrap();
         let table = bad.lines().position(|l| l == "[detector]").unwrap() + 1;
         assert!(e.to_string().starts_with(&format!("z.toml:{table}:")), "{e}");
         assert!(e.to_string().contains("windw_samples"), "{e}");
-        let unknown = text.replacen("kind = \"shoe\"", "kind = \"lstm\"", 1);
+        let unknown = text.replacen("kind = \"adaptive-shoe\"", "kind = \"lstm\"", 1);
         let s = Settings::from_toml(&unknown, "z.toml").unwrap();
         let e = s.build_detector(&DetectorRegistry::builtin()).err().unwrap();
         assert!(matches!(e, SettingsError::Unknown { .. }), "{e}");
-        assert!(e.to_string().contains("shoe"), "lists the known names: {e}");
+        assert!(
+            e.to_string().contains("adaptive-shoe"),
+            "lists the known names: {e}"
+        );
     }
 
     #[test]

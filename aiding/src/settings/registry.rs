@@ -14,6 +14,14 @@
 //! | `mv` | acceleration moving variance | `sigma_a_mps2` (0.01) |
 //! | `mag` | acceleration magnitude | `sigma_a_mps2` (0.01), `gravity_mps2` (the context's) |
 //!
+//! `adaptive-shoe` is [`AdaptiveShoe`](crate::detector::AdaptiveShoe): SHOE with a
+//! threshold that follows the gait, γ = clamp(min(κ·floor, ρ·peak), γ_min, γ_max) over a
+//! centred window of ±`reach_s`. Keys: `sample_rate_hz` (required: the reach is
+//! converted at it), `window_samples` (3), `sigma_a_mps2` (0.01), `sigma_g_deg_s` (0.1),
+//! `gravity_mps2` (the context's), `gamma_min` (2000), `gamma_max` (10⁶), `kappa` (3),
+//! `peak_fraction` (0.007), `reach_s` (0.25). It has no platform compensation, so it
+//! refuses a context with a platform.
+//!
 //! # Shipped aids ([`AidRegistry::builtin`])
 //! Each takes `gate_probability` and `recovery_after` (consecutive rejections) from the
 //! settings' `[filter]` unless its table sets them.
@@ -21,7 +29,7 @@
 //! | kind | aid | keys (defaults) |
 //! | --- | --- | --- |
 //! | `zupt` | [`ZuptAid`] | `sigma_mps` (0.01), `max_position_correction_m` (`filter.max_recovery_position_correction_m`) |
-//! | `zaru` | [`ZaruAid`] (all axes; perpendicular ones on a platform) | `sigma_deg_s` (0.3) |
+//! | `zaru` | [`ZaruAid`] (all axes; perpendicular ones on a platform) | `sigma_deg_s` (0.3), `max_statistic` (none: every stance epoch; else only where the detector statistic is below it) |
 //! | `building-heading` | [`BuildingHeadingAid`] | `building_azimuth_deg` (0), `spacing_deg` (90 or 45), `snap_window_deg` (15), `straight_tolerance_deg` (5), `straight_steps` (3), `sigma_dir_deg` (3), `min_step_length_m` (0.3), `step_variance` (`conditional-growth`, `position-growth`, `off`) |
 //!
 //! # Example: a user's detector
@@ -67,7 +75,9 @@ use estim_models::{InsView, Platform};
 use crate::aids::{
     BuildingHeadingAid, BuildingHeadingConfig, DirectionSpacing, StepVariance, ZaruAid, ZuptAid,
 };
-use crate::detector::{Are, Mag, Mv, Shoe, SlidingDetector, WindowStatistic};
+use crate::detector::{
+    AdaptiveShoe, AdaptiveShoeParams, Are, Mag, Mv, Shoe, SlidingDetector, WindowStatistic,
+};
 use crate::navigator::{BoxedAid, BoxedDetector};
 use crate::zaru::Zaru;
 use crate::zupt::Zupt;
@@ -162,6 +172,43 @@ struct WindowParams {
     gravity_mps2: Option<f64>,
 }
 
+/// The keys of `adaptive-shoe` (module documentation).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AdaptiveParams {
+    sample_rate_hz: f64,
+    #[serde(default = "default_window")]
+    window_samples: usize,
+    #[serde(default = "default_sigma_a")]
+    sigma_a_mps2: f64,
+    #[serde(default = "default_sigma_g")]
+    sigma_g_deg_s: f64,
+    gravity_mps2: Option<f64>,
+    gamma_min: Option<f64>,
+    gamma_max: Option<f64>,
+    kappa: Option<f64>,
+    peak_fraction: Option<f64>,
+    reach_s: Option<f64>,
+}
+
+impl AdaptiveParams {
+    fn params(&self, ctx: &DetectorContext) -> AdaptiveShoeParams {
+        let d = AdaptiveShoeParams::default();
+        AdaptiveShoeParams {
+            sigma_a: self.sigma_a_mps2,
+            sigma_g: self.sigma_g_deg_s.to_radians(),
+            gravity: self.gravity_mps2.unwrap_or(ctx.gravity_mps2),
+            window: self.window_samples,
+            gamma_min: self.gamma_min.unwrap_or(d.gamma_min),
+            gamma_max: self.gamma_max.unwrap_or(d.gamma_max),
+            kappa: self.kappa.unwrap_or(d.kappa),
+            peak_fraction: self.peak_fraction.unwrap_or(d.peak_fraction),
+            reach: self.reach_s.unwrap_or(d.reach),
+            sample_rate_hz: self.sample_rate_hz,
+        }
+    }
+}
+
 fn default_window() -> usize {
     3
 }
@@ -208,6 +255,15 @@ impl DetectorRegistry {
             let g = p.gravity_mps2.unwrap_or(ctx.gravity_mps2);
             let s = Shoe::new(p.sigma_a_mps2, p.sigma_g_deg_s * deg, g).map_err(|e| e.to_string())?;
             sliding(s, &p, ctx)
+        });
+        r.register("adaptive-shoe", |t, ctx| {
+            if ctx.platform.is_some() {
+                return Err("adaptive-shoe has no rotating-platform compensation; use `shoe`".into());
+            }
+            let p: AdaptiveParams = parse_params(t)?;
+            Ok(Box::new(
+                AdaptiveShoe::new(p.params(ctx)).map_err(|e| e.to_string())?,
+            ))
         });
         r.register("are", move |t, ctx| {
             let p = window_params(t, &["sigma_a_mps2", "gravity_mps2"])?;
@@ -296,6 +352,7 @@ struct ZaruParams {
     sigma_deg_s: f64,
     gate_probability: Option<f64>,
     recovery_after: Option<usize>,
+    max_statistic: Option<f64>,
 }
 
 fn default_zaru_sigma() -> f64 {
@@ -429,6 +486,11 @@ where
             let sigma = p.sigma_deg_s.to_radians();
             let gate = p.gate_probability.unwrap_or(ctx.gate_probability);
             let after = p.recovery_after.unwrap_or(ctx.max_consecutive_rejections);
+            let max_statistic = match p.max_statistic {
+                Some(m) if !(m > 0.0) => return Err(format!("max_statistic must be > 0, got {m}")),
+                Some(m) => m,
+                None => f64::INFINITY,
+            };
             let aid: BoxedAid<E, N> = match &ctx.platform {
                 Some(pl) => Box::new(
                     ZaruAid::with_gate(
@@ -436,11 +498,13 @@ where
                         gate,
                         after,
                     )
-                    .map_err(|e| e.to_string())?,
+                    .map_err(|e| e.to_string())?
+                    .with_max_statistic(max_statistic),
                 ),
                 None => Box::new(
                     ZaruAid::with_gate(Zaru::all_axes(sigma).map_err(|e| e.to_string())?, gate, after)
-                        .map_err(|e| e.to_string())?,
+                        .map_err(|e| e.to_string())?
+                        .with_max_statistic(max_statistic),
                 ),
             };
             Ok(aid)
@@ -461,5 +525,132 @@ where
 {
     fn default() -> Self {
         Self::builtin()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::settings::Settings;
+    use crate::setups::{self, SensorSetup};
+    use approx::assert_relative_eq;
+
+    /// Every committed sensor file describes the navigator its `setups` function
+    /// builds: the same mapped configuration, detector parameters and stance aids (the
+    /// files hold the values rounded to 9 significant digits).
+    #[test]
+    fn committed_files_match_the_setups() {
+        let cases: [(&str, SensorSetup); 4] = [
+            ("openshoe", setups::openshoe_adis16367()),
+            ("xio", setups::xio_ngimu()),
+            ("pyshoe-mat", setups::pyshoe_microstrain()),
+            ("dualfoot", setups::dualfoot_mocap()),
+        ];
+        for (format, setup) in cases {
+            let settings = Settings::builtin(format).unwrap();
+            let from_file = settings.navigator_config().unwrap();
+            let from_code = setup.navigator_config();
+            let close = |a: f64, b: f64, what: &str| {
+                assert!(
+                    (a - b).abs() <= 1e-8 * b.abs().max(1e-12),
+                    "{format}: {what}: file {a}, setups {b}"
+                );
+            };
+            let (nf, nc) = (&from_file.noise, &from_code.noise);
+            close(nf.gyro_arw.x, nc.gyro_arw.x, "gyro noise");
+            close(nf.accel_vrw.x, nc.accel_vrw.x, "accel noise");
+            assert_eq!(nf.gyro_bias, nc.gyro_bias, "{format}: gyro bias model");
+            assert_eq!(nf.accel_bias, nc.accel_bias, "{format}: accel bias model");
+            let (i, j) = (from_file.initial, from_code.initial);
+            for (a, b, what) in [
+                (i.position, j.position, "P0 position"),
+                (i.velocity, j.velocity, "P0 velocity"),
+                (i.tilt, j.tilt, "P0 tilt"),
+                (i.yaw, j.yaw, "P0 yaw"),
+                (i.accel_bias, j.accel_bias, "P0 accel bias"),
+                (i.gyro_bias, j.gyro_bias, "P0 gyro bias"),
+                (
+                    from_file.alignment.duration,
+                    from_code.alignment.duration,
+                    "alignment",
+                ),
+                (from_file.gate_probability, from_code.gate_probability, "gate"),
+                (
+                    from_file.max_recovery_position_correction,
+                    from_code.max_recovery_position_correction,
+                    "recovery bound",
+                ),
+            ] {
+                close(a, b, what);
+            }
+            assert_eq!(settings.detector.kind, "adaptive-shoe", "{format}");
+            let d: AdaptiveParams = parse_params(&settings.detector.params).unwrap();
+            let d = d.params(&settings.detector_context());
+            let e = setup.detector;
+            assert_eq!(d.window, e.window, "{format}: window");
+            for (a, b, what) in [
+                (d.sigma_a, e.sigma_a, "σ_a"),
+                (d.sigma_g, e.sigma_g, "σ_g"),
+                (d.gravity, e.gravity, "gravity"),
+                (d.gamma_min, e.gamma_min, "γ_min"),
+                (d.gamma_max, e.gamma_max, "γ_max"),
+                (d.kappa, e.kappa, "κ"),
+                (d.peak_fraction, e.peak_fraction, "ρ"),
+                (d.reach, e.reach, "reach"),
+                (d.sample_rate_hz, setup.sample_rate_hz, "rate"),
+            ] {
+                close(a, b, what);
+            }
+            let kinds: Vec<&str> = settings.aids.iter().map(|a| a.kind.as_str()).collect();
+            let zupt: ZuptParams = parse_params(&settings.aids[0].params).unwrap();
+            assert_eq!(kinds[0], "zupt", "{format}");
+            close(zupt.sigma_mps, setup.zupt_sigma, "ZUPT σ");
+            match (setup.zaru_sigma, settings.aids.get(1)) {
+                (None, None) => {}
+                (Some(sigma), Some(c)) => {
+                    assert_eq!(c.kind, "zaru", "{format}");
+                    let z: ZaruParams = parse_params(&c.params).unwrap();
+                    assert_relative_eq!(z.sigma_deg_s.to_radians(), sigma, max_relative = 1e-12);
+                    assert_eq!(z.max_statistic, setup.zaru_max_statistic, "{format}: ZARU gate");
+                }
+                (a, b) => panic!(
+                    "{format}: ZARU in setups {a:?}, in the file {:?}",
+                    b.map(|c| &c.kind)
+                ),
+            }
+            assert_eq!(
+                settings.aids.len(),
+                1 + usize::from(setup.zaru_sigma.is_some()),
+                "{format}: {kinds:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn adaptive_shoe_refuses_a_platform_and_bad_params() {
+        let r = DetectorRegistry::builtin();
+        let ctx = DetectorContext {
+            gravity_mps2: 9.81,
+            platform: None,
+        };
+        let ok = Component::new("adaptive-shoe", toml::toml! { sample_rate_hz = 200.0 });
+        assert!(r.build(&ok, &ctx).is_ok());
+        let bad = Component::new("adaptive-shoe", toml::toml! { sample_rate_hz = -1.0 });
+        assert!(matches!(r.build(&bad, &ctx), Err(ComponentError::Refused(_))));
+        let missing = Component::new("adaptive-shoe", toml::Table::new());
+        match r.build(&missing, &ctx) {
+            Err(ComponentError::Refused(e)) => assert!(e.contains("sample_rate_hz"), "{e}"),
+            other => panic!("expected a refusal naming sample_rate_hz, got {:?}", other.err()),
+        }
+        let on_platform = DetectorContext {
+            platform: Some(
+                Platform::new(nalgebra::Vector3::y(), estim_models::PlatformRate::Known(1.0)).unwrap(),
+            ),
+            ..ctx
+        };
+        assert!(matches!(
+            r.build(&ok, &on_platform),
+            Err(ComponentError::Refused(_))
+        ));
     }
 }
