@@ -8,6 +8,9 @@ use estim::sensors::simulator::SimError;
 use estim::sensors::{ErrorModelError, ImuLogError};
 use thiserror::Error;
 
+use super::plot::PlotError;
+use super::trial::TrialError;
+
 /// Why a command failed; printed as one line, then the program exits with status 1.
 #[derive(Debug, Error)]
 pub enum CliError {
@@ -48,6 +51,12 @@ pub enum CliError {
         /// The cause.
         source: io::Error,
     },
+    /// A trial could not be set up, run or merged.
+    #[error(transparent)]
+    Trial(Box<TrialError>),
+    /// A figure could not be drawn.
+    #[error(transparent)]
+    Plot(Box<PlotError>),
     /// Serialising the metadata failed.
     #[error("cannot write {}: {source}", path.display())]
     Json {
@@ -56,6 +65,18 @@ pub enum CliError {
         /// The cause.
         source: serde_json::Error,
     },
+}
+
+impl From<TrialError> for CliError {
+    fn from(e: TrialError) -> Self {
+        CliError::Trial(Box::new(e))
+    }
+}
+
+impl From<PlotError> for CliError {
+    fn from(e: PlotError) -> Self {
+        CliError::Plot(Box::new(e))
+    }
 }
 
 impl From<LogError> for CliError {

@@ -5,9 +5,10 @@
 
 mod error;
 mod meta;
-#[allow(dead_code)] // the process and trial commands draw with it
+pub mod observability;
 pub mod plot;
 mod simulate;
+pub mod trial;
 
 use clap::{Parser, Subcommand};
 
@@ -38,12 +39,20 @@ pub enum Command {
     /// Simulate a foot-mounted IMU walk (optionally on a rotating platform) and write the
     /// IMU CSV, the truth CSV and a metadata file.
     Simulate(SimulateArgs),
+    /// Simulate the rotating-IMU paper's trial and process it with four configurations
+    /// and three filters, with Monte Carlo over seeds: figures, report.md, summary JSON.
+    Trial(trial::TrialArgs),
+    /// Observability of the ZUPT-aided 15-state error model: rank, smallest singular
+    /// values and unobservable directions, stationary and walking, per platform motion.
+    Observability(observability::ObservabilityArgs),
 }
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Simulate(args) => simulate::run(&args),
+        Command::Trial(args) => trial::run(&args),
+        Command::Observability(args) => observability::run(&args),
     }
 }
 

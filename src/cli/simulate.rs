@@ -292,7 +292,8 @@ pub enum Axis {
 }
 
 impl Axis {
-    fn name(self) -> &'static str {
+    /// The axis name (`x`, `y`, `z`).
+    pub fn name(self) -> &'static str {
         match self {
             Self::X => "x",
             Self::Y => "y",
@@ -300,7 +301,8 @@ impl Axis {
         }
     }
 
-    fn unit(self) -> Vector3<f64> {
+    /// The unit vector.
+    pub fn unit(self) -> Vector3<f64> {
         match self {
             Self::X => Vector3::x(),
             Self::Y => Vector3::y(),
@@ -322,7 +324,8 @@ pub enum Switch {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LeverArmMm(pub [f64; 3]);
 
-fn parse_lever_arm_mm(s: &str) -> Result<LeverArmMm, String> {
+/// Parses `X,Y,Z` in millimetres (the `--lever-arm-mm` value).
+pub fn parse_lever_arm_mm(s: &str) -> Result<LeverArmMm, String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     let [x, y, z] = parts.as_slice() else {
         return Err(format!(
@@ -774,6 +777,7 @@ mod tests {
         let cli = super::super::Cli::try_parse_from(argv)?;
         match cli.command {
             super::super::Command::Simulate(a) => Ok(a),
+            other => panic!("not `simulate`: {other:?}"),
         }
     }
 
