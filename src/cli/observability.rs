@@ -28,7 +28,7 @@ use estim::core::observability::{LinearisedTrajectory, ObservabilityOptions, Obs
 use estim::models::strapdown::{ImuInterval, ImuRates};
 use estim::models::{BiasModel, GeodeticPosition, ImuNoise, InsState, LocalNed, PhiAngleModel};
 use estim::sensors::simulator::Scenario;
-use nalgebra::{DVector, Matrix3, SMatrix, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use super::CliError;
@@ -133,6 +133,11 @@ pub struct Case {
     pub zgyro_bias_unobservable_fraction: f64,
     /// The same for the accelerometer bias along body y.
     pub accel_y_unobservable_fraction: f64,
+    /// Degree of observability over the segment: posterior over prior σ of the
+    /// initial φ_D (the covariance recursion from the prior, 1 = nothing learnt).
+    pub yaw_sigma_ratio: f64,
+    /// The same for b_gz.
+    pub zgyro_bias_sigma_ratio: f64,
 }
 
 fn model() -> Result<PhiAngleModel<f64>, CliError> {
@@ -241,7 +246,19 @@ fn walking(rotation: Rotation, w: f64) -> Result<LinearisedTrajectory<f64>, CliE
     Ok(traj)
 }
 
-fn case(segment: &'static str, rotation: Rotation, report: &ObservabilityReport<f64>) -> Case {
+fn case(
+    segment: &'static str,
+    rotation: Rotation,
+    traj: &LinearisedTrajectory<f64>,
+    report: &ObservabilityReport<f64>,
+) -> Case {
+    let p0 = DMatrix::from_diagonal(&prior_sd().map(|s| s * s));
+    let dof = traj.degree_of_observability(&p0).ok();
+    let ratio = |n: &str| {
+        dof.as_ref()
+            .and_then(|d| d.initial_of(n))
+            .map_or(f64::NAN, |v| v.max(0.0).sqrt())
+    };
     let mut sv: Vec<f64> = report.singular_values.iter().copied().collect();
     sv.sort_by(f64::total_cmp);
     sv.truncate(4);
@@ -259,6 +276,8 @@ fn case(segment: &'static str, rotation: Rotation, report: &ObservabilityReport<
         yaw_unobservable_fraction: frac("φ_D"),
         zgyro_bias_unobservable_fraction: frac("b_gz"),
         accel_y_unobservable_fraction: frac("b_ay"),
+        yaw_sigma_ratio: ratio("φ_D"),
+        zgyro_bias_sigma_ratio: ratio("b_gz"),
     }
 }
 
@@ -273,14 +292,14 @@ pub fn cases(rate: f64, duration: f64, tau: f64) -> Result<Vec<Case>, CliError> 
     };
     let mut out = Vec::new();
     for rotation in Rotation::ALL {
-        let s = stationary(rotation, rate, duration)?
-            .analyse(&options)
-            .map_err(fail)?;
-        out.push(case("stationary", rotation, &s));
+        let t = stationary(rotation, rate, duration)?;
+        let s = t.analyse(&options).map_err(fail)?;
+        out.push(case("stationary", rotation, &t, &s));
     }
     for rotation in Rotation::ALL {
-        let s = walking(rotation, rate)?.analyse(&options).map_err(fail)?;
-        out.push(case("walking", rotation, &s));
+        let t = walking(rotation, rate)?;
+        let s = t.analyse(&options).map_err(fail)?;
+        out.push(case("walking", rotation, &t, &s));
     }
     Ok(out)
 }
@@ -294,36 +313,86 @@ pub fn standard_cases() -> Result<Vec<Case>, CliError> {
 }
 
 /// The claims of the issue, checked on `cases`: (claim, holds).
+///
+/// Stationary: by rank (the null space is exact). Walking: the foot's own pitch swing
+/// already turns body z through the horizontal, so b_gz is never exactly unobservable
+/// there and yaw's numerical rank depends on the discretisation; the walking claims
+/// use the degree of observability (posterior/prior σ of the initial state over the
+/// segment) instead: rotation about y must shrink the b_gz σ ratio at least
+/// [`WALKING_GAIN`]-fold relative to no rotation, rotation about z must not, and yaw
+/// must stay unobservable (σ ratio ≥ 0.99) in every case.
 pub fn claims(cases: &[Case]) -> Vec<(String, bool)> {
     let get = |seg: &str, r: Rotation| cases.iter().find(|c| c.segment == seg && c.rotation == r);
     let mut out = Vec::new();
-    for seg in ["stationary", "walking"] {
-        if let (Some(none), Some(y), Some(z)) = (
-            get(seg, Rotation::None),
-            get(seg, Rotation::AboutY),
-            get(seg, Rotation::AboutZ),
-        ) {
-            out.push((
-                format!("{seg}, no rotation: yaw (φ_D) and b_gz are unobservable"),
-                none.yaw_unobservable_fraction > 0.9 && none.zgyro_bias_unobservable_fraction > 0.9,
-            ));
-            out.push((
-                format!("{seg}, rotation about y removes the b_gz direction"),
-                y.zgyro_bias_unobservable_fraction < 0.1,
-            ));
-            out.push((
-                format!("{seg}, rotation about z does not"),
-                z.zgyro_bias_unobservable_fraction > 0.9,
-            ));
-        }
+    if let (Some(none), Some(y), Some(z)) = (
+        get("stationary", Rotation::None),
+        get("stationary", Rotation::AboutY),
+        get("stationary", Rotation::AboutZ),
+    ) {
+        out.push((
+            format!(
+                "stationary, no rotation: the unobservable directions include yaw (φ_D) and b_gz (fractions {:.2}, {:.2}; rank {})",
+                none.yaw_unobservable_fraction, none.zgyro_bias_unobservable_fraction, none.rank
+            ),
+            none.yaw_unobservable_fraction > 0.9 && none.zgyro_bias_unobservable_fraction > 0.9,
+        ));
+        out.push((
+            format!(
+                "stationary, rotation about y removes the b_gz direction (fraction {:.2}, rank {})",
+                y.zgyro_bias_unobservable_fraction, y.rank
+            ),
+            y.zgyro_bias_unobservable_fraction < 0.1,
+        ));
+        out.push((
+            format!(
+                "stationary, rotation about z does not (fraction {:.2}, rank {})",
+                z.zgyro_bias_unobservable_fraction, z.rank
+            ),
+            z.zgyro_bias_unobservable_fraction > 0.9,
+        ));
+    }
+    if let (Some(none), Some(y), Some(z)) = (
+        get("walking", Rotation::None),
+        get("walking", Rotation::AboutY),
+        get("walking", Rotation::AboutZ),
+    ) {
+        out.push((
+            format!(
+                "walking, rotation about y: b_gz σ ratio ≥ {WALKING_GAIN}× smaller than without rotation ({:.3} vs {:.3})",
+                y.zgyro_bias_sigma_ratio, none.zgyro_bias_sigma_ratio
+            ),
+            y.zgyro_bias_sigma_ratio * WALKING_GAIN <= none.zgyro_bias_sigma_ratio,
+        ));
+        out.push((
+            format!(
+                "walking, rotation about z: not ({:.3} vs {:.3})",
+                z.zgyro_bias_sigma_ratio, none.zgyro_bias_sigma_ratio
+            ),
+            z.zgyro_bias_sigma_ratio * WALKING_GAIN > none.zgyro_bias_sigma_ratio,
+        ));
+    }
+    let yaw: Vec<&Case> = cases.iter().collect();
+    if !yaw.is_empty() {
+        let worst = yaw
+            .iter()
+            .map(|c| c.yaw_sigma_ratio)
+            .fold(f64::INFINITY, f64::min);
+        out.push((
+            format!("yaw stays unobservable under ZUPT in every case (smallest φ_D σ ratio {worst:.3})"),
+            worst >= 0.99,
+        ));
     }
     out
 }
 
+/// How much smaller the b_gz posterior/prior σ ratio must be with rotation about y than
+/// without, walking, for the walking claim ([`claims`]).
+pub const WALKING_GAIN: f64 = 5.0;
+
 /// The table (markdown) of `cases` with the claims.
 pub fn markdown(cases: &[Case]) -> String {
     let mut m = String::from(
-        "| segment | rotation | rank /15 | smallest singular values | unobservable fraction φ_D, b_gz, b_ay | unobservable directions |\n| --- | --- | --- | --- | --- | --- |\n",
+        "| segment | rotation | rank /15 | smallest singular values | unobservable fraction φ_D, b_gz, b_ay | σ_post/σ_prior φ_D, b_gz | unobservable directions |\n| --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for c in cases {
         let sv: Vec<String> = c
@@ -332,7 +401,7 @@ pub fn markdown(cases: &[Case]) -> String {
             .map(|v| format!("{v:.1e}"))
             .collect();
         m.push_str(&format!(
-            "| {} | {} | {} | {} | {:.2}, {:.2}, {:.2} | {} |\n",
+            "| {} | {} | {} | {} | {:.2}, {:.2}, {:.2} | {:.3}, {:.3} | {} |\n",
             c.segment,
             c.rotation.name(),
             c.rank,
@@ -340,6 +409,8 @@ pub fn markdown(cases: &[Case]) -> String {
             c.yaw_unobservable_fraction,
             c.zgyro_bias_unobservable_fraction,
             c.accel_y_unobservable_fraction,
+            c.yaw_sigma_ratio,
+            c.zgyro_bias_sigma_ratio,
             c.unobservable_directions.join("; ")
         ));
     }
@@ -415,11 +486,9 @@ mod tests {
         };
         let mut cs = Vec::new();
         for r in [Rotation::None, Rotation::AboutY, Rotation::AboutZ] {
-            let rep = stationary(r, 36.0 * DEG, 30.0)
-                .unwrap()
-                .analyse(&options)
-                .unwrap();
-            cs.push(case("stationary", r, &rep));
+            let t = stationary(r, 36.0 * DEG, 30.0).unwrap();
+            let rep = t.analyse(&options).unwrap();
+            cs.push(case("stationary", r, &t, &rep));
         }
         assert_eq!(cs[0].rank, 8, "{cs:?}");
         assert!(cs[0].zgyro_bias_unobservable_fraction > 0.99);

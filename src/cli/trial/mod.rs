@@ -36,7 +36,7 @@ use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, Subcommand, ValueEnum};
 use estim::core::EngineConfig;
 use estim::sensors::simulator::RotationScheme;
-use estim::sensors::{ImuErrorModel, ImuPreset};
+use estim::sensors::{ImuErrorModel, ImuPreset, ImuSpec};
 use indicatif::{ProgressBar, ProgressStyle};
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
@@ -74,7 +74,7 @@ const HELP: &str = "\
 Output (in --out DIR): report.md (tables per configuration and filter, the claims
 checked, NEES, robustness), fig3_zgyro_bias.png, fig4_xy_gyro_bias.png,
 fig5_accel_bias.png, fig6_protocol.png (estimates ±σ against the effective truth),
-top_view.png, heading_error.png, summary.json (the --json object), settings.json,
+zgyro_error.png (log scale, thresholds), top_view.png, heading_error.png, summary.json (the --json object), settings.json,
 results/seed-N.json (per-seed scores, for `estim trial merge`), series/seed-N.json.
 
 Examples:
@@ -137,6 +137,28 @@ impl ErrorModelName {
                 m
             }
         }
+    }
+
+    /// The sensor class a filter for this error model is set up for: the preset's
+    /// spec with the scale-factor and misalignment magnitudes that are simulated (a
+    /// calibrated unit has none).
+    pub fn filter_spec(self, preset: ImuPreset) -> ImuSpec {
+        let mut spec = preset.spec();
+        let (sf, mis) = match self {
+            Self::Paper => (false, false),
+            Self::Full => (true, true),
+            Self::Misalignment => (false, true),
+            Self::ScaleFactor => (true, false),
+        };
+        for t in [&mut spec.gyro, &mut spec.accel] {
+            if !sf {
+                t.scale_factor = 0.0;
+            }
+            if !mis {
+                t.misalignment = 0.0;
+            }
+        }
+        spec
     }
 
     /// The name as typed.
@@ -241,6 +263,20 @@ pub struct TrialRunArgs {
     #[arg(long)]
     pub filter_lever_arm: bool,
 
+    /// Add a ZARU at stance (axes perpendicular to the platform axis when rotating,
+    /// all axes when not). Off by default: the paper's claim is for ZUPT-only aiding,
+    /// and a ZARU on body z observes b_gz directly, with or without rotation.
+    #[arg(long)]
+    pub zaru: bool,
+
+    /// Fraction of the rate-sample mechanization allowance the filter's accelerometer
+    /// white noise keeps (`estim_aiding::setups::MECHANIZATION_VRW_100HZ`, derived for
+    /// rate samples). The default for increments was chosen on held-out seeds
+    /// 1000..1004 (10 laps, EKF: rot-zupt attitude + gyro-bias NEES 3.27 / 4.02 / 4.25
+    /// at 1 / 0.3 / 0.1), never on the seeds of a report.
+    #[arg(long, value_name = "K", default_value_t = 0.1)]
+    pub mechanization_allowance: f64,
+
     /// Engines, comma-separated (`ekf`, `iekf`, `ukf`).
     #[arg(
         long,
@@ -339,6 +375,11 @@ pub struct TrialSettings {
     pub lever_arm_mm: [f64; 3],
     /// Whether the filter knows the lever arm.
     pub filter_lever_arm: bool,
+    /// Whether the filter has a ZARU.
+    #[serde(default)]
+    pub zaru: bool,
+    /// The mechanization allowance kept.
+    pub mechanization_allowance: f64,
     /// Engines.
     pub filters: Vec<String>,
     /// Whether the protocol runs.
@@ -381,6 +422,10 @@ impl TrialRunArgs {
             f.parse::<EngineConfig<f64>>()
                 .map_err(|e| invalid("--filters", e.to_string()))?;
         }
+        if !(self.mechanization_allowance.is_finite() && (0.0..=1.0).contains(&self.mechanization_allowance))
+        {
+            return Err(invalid("--mechanization-allowance", "must be between 0 and 1"));
+        }
         if self.jobs == Some(0) {
             return Err(invalid("--jobs", "must be at least 1"));
         }
@@ -397,6 +442,8 @@ impl TrialRunArgs {
             jitter_percent: self.jitter,
             lever_arm_mm: self.lever_arm_mm.0,
             filter_lever_arm: self.filter_lever_arm,
+            zaru: self.zaru,
+            mechanization_allowance: self.mechanization_allowance,
             filters: self.filters.clone(),
             protocol: !self.no_protocol,
             robustness: !self.no_robustness,
@@ -461,7 +508,9 @@ impl TrialSettings {
     pub fn filter_setting(&self) -> Result<FilterSetting, TrialError> {
         let [x, y, z] = self.lever_arm_mm;
         Ok(FilterSetting {
-            preset: self.preset()?,
+            spec: self.error_model.filter_spec(self.preset()?),
+            zaru: self.zaru,
+            mechanization_allowance: self.mechanization_allowance,
             rate_hz: self.rate_hz,
             platform_rate: self.rotation_rate_deg_s.to_radians().abs(),
             axis: self.axis(),
@@ -516,7 +565,19 @@ pub fn variants(settings: &TrialSettings) -> Result<Vec<Variant>, TrialError> {
         f(&mut s, &mut fs);
         (s, fs)
     };
-    let list: [(&'static str, &'static str, (WalkSpec, FilterSetting)); 5] = [
+    let unaware = |m: ErrorModelName| {
+        move |s: &mut WalkSpec, f: &mut FilterSetting| {
+            s.errors = m.model(preset);
+            f.spec = ErrorModelName::Paper.filter_spec(preset);
+        }
+    };
+    let aware = |m: ErrorModelName| {
+        move |s: &mut WalkSpec, f: &mut FilterSetting| {
+            s.errors = m.model(preset);
+            f.spec = m.filter_spec(preset);
+        }
+    };
+    let list: [(&'static str, &'static str, (WalkSpec, FilterSetting)); 7] = [
         (
             "lever-arm-10mm",
             "10 mm lever arm from the axis, plain ZUPT (the paper's 15-state filter)",
@@ -532,17 +593,27 @@ pub fn variants(settings: &TrialSettings) -> Result<Vec<Variant>, TrialError> {
         ),
         (
             "misalignment-0.05deg",
-            "the preset's 0.05° misalignment simulated (no scale factor)",
-            with(&|s, _| s.errors = ErrorModelName::Misalignment.model(preset)),
+            "the preset's 0.05° misalignment simulated; the filter set up for a calibrated unit (the paper's filter)",
+            with(&unaware(ErrorModelName::Misalignment)),
+        ),
+        (
+            "misalignment-0.05deg+allowance",
+            "the same walk; the filter's P0 and random walks carry the misalignment leakage (setups::rotating for the sensor class)",
+            with(&aware(ErrorModelName::Misalignment)),
         ),
         (
             "scale-factor-0.05%",
-            "the preset's 0.05 % scale-factor error simulated (no misalignment)",
-            with(&|s, _| s.errors = ErrorModelName::ScaleFactor.model(preset)),
+            "the preset's 0.05 % scale-factor error simulated; the filter set up for a calibrated unit",
+            with(&unaware(ErrorModelName::ScaleFactor)),
+        ),
+        (
+            "scale-factor-0.05%+allowance",
+            "the same walk; the filter carries the scale-factor leakage",
+            with(&aware(ErrorModelName::ScaleFactor)),
         ),
         (
             "no-jitter",
-            "the platform rate without its 1 % jitter (the main comparison has it)",
+            "the platform rate without its jitter (the main comparison has 1 %)",
             with(&|s, _| s.jitter = 0.0),
         ),
     ];

@@ -25,7 +25,7 @@ use estim::aiding::setups;
 use estim::core::consistency::nees;
 use estim::core::{EngineConfig, Estimator, Manifold};
 use estim::models::{InsState, LocalNed, Platform, PlatformRate};
-use estim::sensors::ImuPreset;
+use estim::sensors::ImuSpec;
 use nalgebra::{SMatrix, SVector, Vector3};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -104,8 +104,13 @@ impl TrialConfig {
 /// The filter setting: what is known of the sensor and the platform (never of a seed).
 #[derive(Debug, Clone, PartialEq)]
 pub struct FilterSetting {
-    /// The IMU model the noise comes from.
-    pub preset: ImuPreset,
+    /// The sensor class the noise and the leakage allowances come from (the preset,
+    /// with the scale-factor and misalignment magnitudes of the simulated error model:
+    /// zero for a calibrated unit).
+    pub spec: ImuSpec,
+    /// ZARU at stance (on the axes perpendicular to the platform axis when rotating,
+    /// all axes when not); the paper's filter has none.
+    pub zaru: bool,
     /// Sample rate, Hz.
     pub rate_hz: f64,
     /// The platform's nominal rate magnitude, rad/s (sizes the leakage allowances).
@@ -114,6 +119,11 @@ pub struct FilterSetting {
     pub axis: Vector3<f64>,
     /// The lever arm given to the filter's ZUPT, body frame, m (zero: the plain ZUPT).
     pub lever_arm_b: Vector3<f64>,
+    /// The fraction of `setups`' mechanization allowance
+    /// ([`setups::MECHANIZATION_VRW_100HZ`], derived for rate samples) the filter keeps
+    /// in its accelerometer white noise: an integrating IMU's increments are exact over
+    /// each interval, so the rate-sample interpolation error it covers is smaller.
+    pub mechanization_allowance: f64,
 }
 
 impl FilterSetting {
@@ -126,17 +136,24 @@ impl FilterSetting {
         config: TrialConfig,
         engine: EngineConfig<f64>,
     ) -> Result<NavigatorConfig, TrialError> {
-        let spec = self.preset.spec();
+        let spec = &self.spec;
         let mut c = if config.rotating() {
-            let mut c = setups::rotating(&spec, self.rate_hz, self.platform_rate);
+            let mut c = setups::rotating(spec, self.rate_hz, self.platform_rate);
             let platform = Platform::new(self.axis, PlatformRate::Unknown)
                 .and_then(|p| p.with_lever_arm(self.lever_arm_b))
                 .map_err(|e| TrialError::Setup(e.to_string()))?;
             c.platform = Some(platform);
             c
         } else {
-            setups::foot(&spec, self.rate_hz)
+            setups::foot(spec, self.rate_hz)
         };
+        c.zaru_sigma = self.zaru.then(|| setups::zaru_sigma(spec, self.rate_hz));
+        let n_mech = setups::MECHANIZATION_VRW_100HZ * (setups::GX3_25_SAMPLE_RATE_HZ / self.rate_hz).powi(2);
+        let k = self.mechanization_allowance;
+        c.noise.accel_vrw = c
+            .noise
+            .accel_vrw
+            .map(|v| (v * v - (1.0 - k * k) * n_mech * n_mech).max(0.0).sqrt());
         c.engine = engine;
         Ok(c)
     }
@@ -234,6 +251,9 @@ pub struct RunResult {
     pub heading_updates: (usize, usize),
     /// Recoveries made by the aids.
     pub recoveries: usize,
+    /// Increments with a saturated axis (simulated).
+    #[serde(default)]
+    pub saturated: usize,
     /// Wall-clock time of the navigation, s.
     pub runtime_s: f64,
 }
@@ -242,6 +262,18 @@ fn block_nees<const D: usize>(e: &SVector<f64, 15>, p: &SMatrix<f64, 15, 15>, at
     let e_d = e.fixed_rows::<D>(at).into_owned();
     let p_d = p.fixed_view::<D, D>(at, at).into_owned();
     nees(&e_d, &p_d).unwrap_or(f64::NAN)
+}
+
+/// NEES of the attitude and gyro-bias blocks together (6 dof; not adjacent in the
+/// error state, which has the accelerometer bias between them).
+fn att_bg_nees(e: &SVector<f64, 15>, p: &SMatrix<f64, 15, 15>) -> f64 {
+    let idx: [usize; 6] = {
+        let (a, g) = (InsState::<f64>::ATT.start, InsState::<f64>::BG.start);
+        [a, a + 1, a + 2, g, g + 1, g + 2]
+    };
+    let e6 = SVector::<f64, 6>::from_fn(|i, _| e[idx[i]]);
+    let p6 = SMatrix::<f64, 6, 6>::from_fn(|i, j| p[(idx[i], idx[j])]);
+    nees(&e6, &p6).unwrap_or(f64::NAN)
 }
 
 fn mean(v: &[f64]) -> f64 {
@@ -387,7 +419,7 @@ pub fn run(
         let k = epoch.index;
         let p = nav.engine().covariance();
         if k % NEES_EVERY == 0 {
-            nees_runs[0].push(block_nees::<6>(&e, p, att));
+            nees_runs[0].push(att_bg_nees(&e, p));
             nees_runs[1].push(block_nees::<3>(&e, p, bg));
             nees_runs[2].push(block_nees::<3>(&e, p, att));
             nees_runs[3].push(block_nees::<2>(&e, p, pos));
@@ -460,6 +492,7 @@ pub fn run(
         zupt,
         heading_updates,
         recoveries,
+        saturated: walk.saturated,
         runtime_s,
     };
     Ok((result, keep_series.then_some(series)))

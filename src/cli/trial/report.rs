@@ -295,7 +295,7 @@ pub fn write_all(
     let mut figures = Vec::new();
     if plots {
         if let Some(s) = series {
-            figures = draw(out, settings, s)?;
+            figures = draw(out, settings, s, &runs)?;
         }
     }
     let observability = obs::standard_cases().ok();
@@ -402,11 +402,20 @@ fn markdown(
         settings.lever_arm_mm,
         if settings.filter_lever_arm { "given to the filter's ZUPT" } else { "plain ZUPT" }
     );
+    let p0 = settings
+        .filter_setting()
+        .and_then(|s| s.navigator(TrialConfig::RotZupt, estim::core::EngineConfig::ekf()))
+        .map(|c| c.initial)
+        .ok();
     let _ = writeln!(
         m,
-        "- filters: `estim_aiding::setups::foot` (norot) and `setups::rotating` (rot: perpendicular ZARU, platform-compensated SHOE, leakage allowances) for the preset — one setting per sensor and platform, never per seed; the truth is used only to score. \
-         Start position and heading are drawn from the filter's own P0 (σ {} mm, 1°) per seed.\n",
-        1
+        "- filters: `estim_aiding::setups::foot` (norot) and `setups::rotating` (rot: platform-compensated SHOE, leakage allowances for the simulated error class) for the preset, {}, mechanization allowance ×{} (increments) — one setting per sensor, input and platform, never per seed; the truth is used only to score. \
+         Start position and heading are drawn from the filter's own P0 per seed (σ {} m, {}°; gyro-bias prior σ {} °/s).\n",
+        if settings.zaru { "with a ZARU at stance (perpendicular axes when rotating, all axes when not)" } else { "ZUPT only (no ZARU: the paper's aiding)" },
+        settings.mechanization_allowance,
+        fmt_na(p0.map(|i| i.position), 3),
+        fmt_na(p0.map(|i| i.yaw / DEG), 1),
+        fmt_na(p0.map(|i| i.gyro_bias / DEG), 3),
     );
     let _ = writeln!(
         m,
@@ -599,11 +608,13 @@ fn markdown(
         }
         let _ = writeln!(
             m,
-            "\nThe 15-state filter has no states for scale factor, misalignment or lever arm. Its rotating setting (`setups::rotating`) carries the preset's scale-factor and misalignment leakage as P0 and random-walk allowances, so the leakage shifts the effective bias it converges to (scored against it) rather than breaking it. \
-             A lever arm the filter does not know makes the ZUPT biased (the sensing point moves by ω × r during stance); the lever-arm ZUPT (`Zupt::with_platform`) predicts that velocity and restores the result. \
-             Augmented states (the 21-state scale-factor and 18-state lever-arm models of estim-models) are not run by this command.\n"
+            "\nThe 15-state filter has no states for scale factor, misalignment or lever arm. `…+allowance` rows give the filter the leakage allowances of `setups::rotating` for the simulated error class (P0 and random walks sized by the scale factor and misalignment); the rows without are the paper's filter for a calibrated unit. \
+             A lever arm the filter does not know biases the ZUPT (the sensing point moves by ω × r during stance); the lever-arm ZUPT (`Zupt::with_platform`) predicts that velocity. \
+             Augmented states (estim-models' 21-state scale-factor and 18-state lever-arm models) are not run by this command; there is no misalignment augmentation.\n"
         );
     }
+
+    discussion(&mut m, settings, main, observability);
 
     if let Some(cases) = observability {
         let _ = writeln!(m, "## Observability (`estim observability`)\n");
@@ -653,6 +664,79 @@ fn markdown(
         }
     }
     m
+}
+
+/// Why claims fail, with the measured numbers that explain it.
+fn discussion(m: &mut String, settings: &TrialSettings, main: &[Row], observability: Option<&[obs::Case]>) {
+    let f0 = &settings.filters[0];
+    let gm = settings
+        .preset
+        .parse::<estim::sensors::ImuPreset>()
+        .ok()
+        .map(|p| {
+            (
+                p.spec().gyro.gauss_markov_sigma(),
+                p.spec().gyro.bias_time_constant,
+            )
+        });
+    let _ = writeln!(m, "## Discussion\n");
+    if let (Some(norot), Some(rot)) = (find(main, "norot-zupt", f0), find(main, "rot-zupt", f0)) {
+        let walk_none = observability.and_then(|c| {
+            c.iter()
+                .find(|c| c.segment == "walking" && c.rotation == obs::Rotation::None)
+        });
+        let walk_y = observability.and_then(|c| {
+            c.iter()
+                .find(|c| c.segment == "walking" && c.rotation == obs::Rotation::AboutY)
+        });
+        let _ = writeln!(
+            m,
+            "**The z-gyro bias without rotation.** Here norot-zupt ({f0}) ends with σ_gz/σ₀ = {} and {:.0} % of seeds within 0.05 °/s (rot-zupt: σ_gz/σ₀ = {}, {:.0} %). \
+             The paper's \"never without rotation\" holds for a stationary IMU (rank analysis below) but not for this simulated gait: the foot itself pitches about body y in every swing, so body z sweeps through the horizontal and b_gz tilts the IMU in a pattern gravity reveals at the next stance — the same mechanism as the platform, weaker and intermittent. \
+             Over one walked lap the b_gz posterior/prior σ ratio is {} without rotation against {} turning about y (`estim observability`). \
+             Rotation still converges the bias in seconds instead of minutes and cuts the heading drift ({} against {} °/10 min median).\n",
+            fmt_na(norot.zgyro_sigma_ratio_median, 2),
+            100.0 * norot.zgyro_t005_reached,
+            fmt_na(rot.zgyro_sigma_ratio_median, 2),
+            100.0 * rot.zgyro_t005_reached,
+            fmt_na(walk_none.map(|c| c.zgyro_bias_sigma_ratio), 3),
+            fmt_na(walk_y.map(|c| c.zgyro_bias_sigma_ratio), 3),
+            fmt_na(rot.heading_drift_deg_per_10min_median, 2),
+            fmt_na(norot.heading_drift_deg_per_10min_median, 2),
+        );
+        let _ = writeln!(
+            m,
+            "**0.01 °/s.** t₀.₀₁ asks the error to stay below 0.01 °/s to the end of the walk. The simulated in-run bias is a Gauss–Markov process (σ ≈ {:.4} °/s, τ = {} s for the {}) that the filter follows with a lag, so late excursions above 0.01 °/s are common: rot-zupt's median end error is {} °/s, but the error stays below 0.01 °/s only from {} s (median; p95 {}).\n",
+            gm.map_or(f64::NAN, |g| g.0 / DEG),
+            gm.map_or(f64::NAN, |g| g.1),
+            settings.preset,
+            fmt_na(rot.zgyro_err_end_dps_median, 4),
+            fmt_opt(rot.zgyro_t001_s_median, 0),
+            fmt_opt(rot.zgyro_t001_s_p95, 0),
+        );
+    }
+    let low: Vec<String> = main
+        .iter()
+        .filter(|r| r.nees_consistent == Some(false))
+        .map(|r| {
+            format!(
+                "{}/{} {:.2} [{}, {}]",
+                r.config,
+                r.filter,
+                r.nees_mean,
+                fmt_na(r.nees_lo, 2),
+                fmt_na(r.nees_hi, 2)
+            )
+        })
+        .collect();
+    if !low.is_empty() {
+        let _ = writeln!(
+            m,
+            "**NEES outside its band:** {}. Below the band means pessimistic (σ larger than the errors): the filter models the in-run gyro and accelerometer biases as random walks (the bias states must also hold the turn-on constant, so a decaying Gauss–Markov state would be wrong), whose variance grows without bound while the simulated Gauss–Markov bias stays bounded — the gyro-bias block shows it most (table above); with building heading the aid's σ_dir = 3° describes a real walker's scatter about the building's directions, which the simulated walker does not have. \
+             Above the band means overconfident: an error the filter does not model (a lever arm, misalignment or scale factor without allowance; robustness rows).\n",
+            low.join("; ")
+        );
+    }
 }
 
 fn robust_row(m: &mut String, name: &str, what: &str, r: &Row) {
@@ -730,7 +814,12 @@ fn bias_panel(
     )))
 }
 
-fn draw(out: &Path, settings: &TrialSettings, set: &SeedSeries) -> Result<Vec<String>, CliError> {
+fn draw(
+    out: &Path,
+    settings: &TrialSettings,
+    set: &SeedSeries,
+    runs: &[RunResult],
+) -> Result<Vec<String>, CliError> {
     let f = &settings.filters;
     let dps = 1.0 / DEG;
     let gyro = |axis: usize| {
@@ -861,6 +950,38 @@ fn draw(out: &Path, settings: &TrialSettings, set: &SeedSeries) -> Result<Vec<St
             ),
         )?;
     }
+    // |b̂_gz − b_gz| on a log scale with the two thresholds and the convergence times.
+    let mut conv = Panel::new(format!("|z-gyro bias error| ({})", f[0]), "time [s]", "°/s").log_y();
+    for (k, c) in TrialConfig::COMPARISON.iter().enumerate() {
+        if let Some(s) = set.series.get(&format!("{}/{}", c.name(), f[0])) {
+            let color = PALETTE[k % PALETTE.len()];
+            conv = conv.line(Line::new(
+                c.name(),
+                pts(s, |s, i| ((s.bg[i][2] - s.bg_true[i][2]) * dps).abs().max(1e-5)),
+                color,
+            ));
+            let run = runs
+                .iter()
+                .find(|r| r.seed == set.seed && r.config == *c && r.filter == f[0] && r.variant.is_empty());
+            if let Some(t) = run.and_then(|r| r.zgyro_t005_s) {
+                conv = conv.marker(
+                    format!("{} t₀.₀₅ = {t:.1} s", c.name()),
+                    (t, THRESHOLDS_DPS[0]),
+                    color,
+                );
+            }
+        }
+    }
+    for th in THRESHOLDS_DPS {
+        conv = conv.hline(th, format!("{th} °/s"));
+    }
+    save(
+        "zgyro_error.png",
+        Figure::new(
+            format!("z-gyro bias error against time, seed {}", set.seed),
+            vec![conv],
+        ),
+    )?;
     // Top view: truth and the four configurations (first filter).
     let mut top = Panel::new(format!("top view ({})", f[0]), "east [m]", "north [m]").equal_aspect();
     if let Some(s) = set.series.get(&format!("{rot}/{}", f[0])) {

@@ -17,7 +17,7 @@
 //! case) and the gx3-25 (no g-sensitivity) the effective bias is the additive one.
 
 use estim::models::GeodeticPosition;
-use estim::sensors::simulator::{RotationScheme, Route, Scenario, ScenarioBuilder, TruthSample};
+use estim::sensors::simulator::{RotationScheme, Route, ScenarioBuilder, TruthSample};
 use estim::sensors::{ImuErrorModel, ImuIncrementSample};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
@@ -86,8 +86,6 @@ pub struct Truth {
 /// One simulated walk.
 #[derive(Debug, Clone)]
 pub struct Walk {
-    /// Which walk.
-    pub kind: WalkKind,
     /// Truth at every sample instant t_0 … t_n (n + 1 of them).
     pub truth: Vec<Truth>,
     /// The measured increments over [t_k, t_{k+1}] (n of them).
@@ -191,7 +189,6 @@ impl WalkSpec {
             push_truth(&last, b.gyro, b.accel, &mut truth);
         }
         Ok(Walk {
-            kind,
             truth,
             increments,
             origin: *scenario.origin(),
@@ -212,11 +209,6 @@ impl Walk {
     }
 }
 
-/// The default rotating walk of the paper: 36 °/s about body y for the whole walk.
-pub fn paper_rotation(rate: f64) -> RotationScheme {
-    RotationScheme::Constant { rate }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -226,7 +218,9 @@ mod tests {
         WalkSpec {
             laps: 1,
             rate_hz: 100.0,
-            rotation: paper_rotation(36f64.to_radians()),
+            rotation: RotationScheme::Constant {
+                rate: 36f64.to_radians(),
+            },
             protocol_rate: 36f64.to_radians(),
             axis: Vector3::y(),
             lever_arm_b: Vector3::zeros(),
