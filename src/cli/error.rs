@@ -11,6 +11,9 @@ use estim::sensors::simulator::SimError;
 use estim::sensors::{ErrorModelError, ImuLogError};
 use thiserror::Error;
 
+use super::plot::PlotError;
+use super::trial::TrialError;
+
 /// Why a command failed; printed as one line, then the program exits with status 1.
 #[derive(Debug, Error)]
 pub enum CliError {
@@ -81,12 +84,15 @@ pub enum CliError {
     /// The accuracy figures could not be computed.
     #[error("metrics: {0}")]
     Metrics(#[from] MetricsError),
-    /// A plot could not be drawn.
-    #[error(transparent)]
-    Plot(#[from] super::plot::PlotError),
     /// A broken invariant of the command (a bug), reported instead of a panic.
     #[error("internal error: {0}")]
     Internal(&'static str),
+    /// A trial could not be set up, run or merged.
+    #[error(transparent)]
+    Trial(Box<TrialError>),
+    /// A figure could not be drawn.
+    #[error(transparent)]
+    Plot(Box<PlotError>),
     /// Serialising the metadata failed.
     #[error("cannot write {}: {source}", path.display())]
     Json {
@@ -100,6 +106,18 @@ pub enum CliError {
 impl From<SettingsError> for CliError {
     fn from(e: SettingsError) -> Self {
         CliError::Settings(Box::new(e))
+    }
+}
+
+impl From<TrialError> for CliError {
+    fn from(e: TrialError) -> Self {
+        CliError::Trial(Box::new(e))
+    }
+}
+
+impl From<PlotError> for CliError {
+    fn from(e: PlotError) -> Self {
+        CliError::Plot(Box::new(e))
     }
 }
 

@@ -5,9 +5,11 @@
 
 mod error;
 mod meta;
+pub mod observability;
 pub mod plot;
 mod process;
 mod simulate;
+pub mod trial;
 
 use clap::{Parser, Subcommand};
 
@@ -42,6 +44,12 @@ pub enum Command {
     /// Navigate a recorded walk: trajectory CSV, effective settings, plots, and the
     /// accuracy figures (human summary or one JSON object).
     Process(ProcessArgs),
+    /// Simulate the rotating-IMU paper's trial and process it with four configurations
+    /// and three filters, with Monte Carlo over seeds: figures, report.md, summary JSON.
+    Trial(trial::TrialArgs),
+    /// Observability of the ZUPT-aided 15-state error model: rank, smallest singular
+    /// values and unobservable directions, stationary and walking, per platform motion.
+    Observability(observability::ObservabilityArgs),
 }
 
 /// Runs a parsed command line.
@@ -49,6 +57,8 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Simulate(args) => simulate::run(&args),
         Command::Process(args) => process::run(&args),
+        Command::Trial(args) => trial::run(&args),
+        Command::Observability(args) => observability::run(&args),
     }
 }
 

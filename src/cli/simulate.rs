@@ -293,7 +293,8 @@ pub enum Axis {
 }
 
 impl Axis {
-    fn name(self) -> &'static str {
+    /// The axis name (`x`, `y`, `z`).
+    pub fn name(self) -> &'static str {
         match self {
             Self::X => "x",
             Self::Y => "y",
@@ -301,7 +302,8 @@ impl Axis {
         }
     }
 
-    fn unit(self) -> Vector3<f64> {
+    /// The unit vector.
+    pub fn unit(self) -> Vector3<f64> {
         match self {
             Self::X => Vector3::x(),
             Self::Y => Vector3::y(),
@@ -323,7 +325,8 @@ pub enum Switch {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LeverArmMm(pub [f64; 3]);
 
-fn parse_lever_arm_mm(s: &str) -> Result<LeverArmMm, String> {
+/// Parses `X,Y,Z` in millimetres (the `--lever-arm-mm` value).
+pub fn parse_lever_arm_mm(s: &str) -> Result<LeverArmMm, String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     let [x, y, z] = parts.as_slice() else {
         return Err(format!(

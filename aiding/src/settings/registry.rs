@@ -487,7 +487,9 @@ where
             let gate = p.gate_probability.unwrap_or(ctx.gate_probability);
             let after = p.recovery_after.unwrap_or(ctx.max_consecutive_rejections);
             let max_statistic = match p.max_statistic {
-                Some(m) if !(m > 0.0) => return Err(format!("max_statistic must be > 0, got {m}")),
+                Some(m) if m.is_nan() || m <= 0.0 => {
+                    return Err(format!("max_statistic must be > 0, got {m}"))
+                }
                 Some(m) => m,
                 None => f64::INFINITY,
             };
