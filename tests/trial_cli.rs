@@ -159,7 +159,9 @@ fn short_trial_shows_the_direction_of_every_claim() {
         "--json",
         "--no-plots",
     ];
-    if !full {
+    if full {
+        args.extend(["--ukf-every", "1", "--extras-every", "1"]);
+    } else {
         args.extend(["--filters", "ekf", "--no-robustness", "--no-protocol"]);
     }
     let out = ok(&args);
@@ -192,9 +194,21 @@ fn short_trial_shows_the_direction_of_every_claim() {
             num(fixed, "nees_mean") <= num(plain, "nees_mean"),
             "{plain} {fixed}"
         );
-        for v in robust {
-            assert!(num(v, "zgyro_err_end_dps_median") < 0.05, "{v}");
+        // Errors the filter carries an allowance for, or a modelled lever arm, keep
+        // the z-gyro bias converged; an unmodelled scale factor makes the filter
+        // overconfident, its allowance restores the NEES.
+        for v in [
+            "lever-arm-10mm+lever-zupt",
+            "scale-factor-0.05%+allowance",
+            "no-jitter",
+        ] {
+            assert!(num(get(v), "zgyro_err_end_dps_median") < 0.05, "{v}: {}", get(v));
         }
+        assert!(
+            num(get("scale-factor-0.05%+allowance"), "nees_mean")
+                < num(get("scale-factor-0.05%"), "nees_mean"),
+            "scale factor: allowance should lower the NEES"
+        );
     }
 }
 

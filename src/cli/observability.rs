@@ -414,7 +414,7 @@ pub fn markdown(cases: &[Case]) -> String {
             c.unobservable_directions.join("; ")
         ));
     }
-    m.push_str("\n");
+    m.push('\n');
     for (claim, holds) in claims(cases) {
         m.push_str(&format!("- {} {claim}\n", if holds { "✔" } else { "✘ fails:" }));
     }

@@ -286,6 +286,17 @@ pub struct TrialRunArgs {
     )]
     pub filters: Vec<String>,
 
+    /// Run the UKF (≈10× the EKF's cost) only on the seeds ≡ 1 (mod K) — every K-th
+    /// seed, the same ones whatever the seed range, so partial runs merge to one; 1 runs
+    /// it on every seed. Each row reports its own seed count.
+    #[arg(long, value_name = "K", default_value_t = 5)]
+    pub ukf_every: u64,
+
+    /// Run the full protocol and the robustness variants only on the seeds ≡ 1 (mod K),
+    /// like --ukf-every; each row reports its own seed count.
+    #[arg(long, value_name = "K", default_value_t = 5)]
+    pub extras_every: u64,
+
     /// Skip the full-protocol run.
     #[arg(long)]
     pub no_protocol: bool,
@@ -341,6 +352,10 @@ fn parse_seed_range(s: &str) -> Result<SeedRange, String> {
     Ok(SeedRange { start, end })
 }
 
+fn one() -> u64 {
+    1
+}
+
 fn invalid(option: &'static str, reason: impl Into<String>) -> CliError {
     CliError::InvalidOption {
         option,
@@ -380,6 +395,12 @@ pub struct TrialSettings {
     pub zaru: bool,
     /// The mechanization allowance kept.
     pub mechanization_allowance: f64,
+    /// The UKF runs on the seeds ≡ 1 (mod this).
+    #[serde(default = "one")]
+    pub ukf_every: u64,
+    /// The protocol and the robustness variants run on the seeds ≡ 1 (mod this).
+    #[serde(default = "one")]
+    pub extras_every: u64,
     /// Engines.
     pub filters: Vec<String>,
     /// Whether the protocol runs.
@@ -426,6 +447,12 @@ impl TrialRunArgs {
         {
             return Err(invalid("--mechanization-allowance", "must be between 0 and 1"));
         }
+        if self.ukf_every == 0 {
+            return Err(invalid("--ukf-every", "must be at least 1"));
+        }
+        if self.extras_every == 0 {
+            return Err(invalid("--extras-every", "must be at least 1"));
+        }
         if self.jobs == Some(0) {
             return Err(invalid("--jobs", "must be at least 1"));
         }
@@ -444,6 +471,8 @@ impl TrialRunArgs {
             filter_lever_arm: self.filter_lever_arm,
             zaru: self.zaru,
             mechanization_allowance: self.mechanization_allowance,
+            ukf_every: self.ukf_every,
+            extras_every: self.extras_every,
             filters: self.filters.clone(),
             protocol: !self.no_protocol,
             robustness: !self.no_robustness,
@@ -460,6 +489,16 @@ impl TrialRunArgs {
 }
 
 impl TrialSettings {
+    /// Whether `engine` runs on `seed` (the UKF only on the seeds ≡ 1 mod `ukf_every`).
+    pub fn runs_engine(&self, engine: &str, seed: u64) -> bool {
+        engine != "ukf" || seed % self.ukf_every == 1 % self.ukf_every
+    }
+
+    /// Whether the protocol and the robustness variants run on `seed`.
+    pub fn runs_extras(&self, seed: u64) -> bool {
+        seed % self.extras_every == 1 % self.extras_every
+    }
+
     fn preset(&self) -> Result<ImuPreset, TrialError> {
         self.preset
             .parse::<ImuPreset>()
@@ -677,7 +716,7 @@ pub fn run_seed(
     for kind in [WalkKind::Rotating, WalkKind::Still] {
         let walk = spec.simulate(kind, seed)?;
         for config in TrialConfig::COMPARISON.into_iter().filter(|c| c.walk() == kind) {
-            for engine in &engines {
+            for engine in engines.iter().filter(|e| settings.runs_engine(e.name(), seed)) {
                 let (r, s) = process::run(&walk, config, *engine, &setting, seed, keep_series)?;
                 if let Some(s) = s {
                     series.series.insert(format!("{}/{}", config.name(), r.filter), s);
@@ -687,7 +726,7 @@ pub fn run_seed(
         }
     }
     let first = engines[0];
-    if settings.protocol {
+    if settings.protocol && settings.runs_extras(seed) {
         let walk = spec.simulate(WalkKind::Protocol, seed)?;
         let (r, s) = process::run(&walk, TrialConfig::Protocol, first, &setting, seed, keep_series)?;
         if let Some(s) = s {
@@ -696,7 +735,7 @@ pub fn run_seed(
         series.protocol_rotation = walk.rotation_spans.clone();
         runs.push(r);
     }
-    if settings.robustness {
+    if settings.robustness && settings.runs_extras(seed) {
         for v in variants(settings)? {
             let walk = v.spec.simulate(WalkKind::Rotating, seed)?;
             let (mut r, s) = process::run(&walk, TrialConfig::RotZupt, first, &v.setting, seed, keep_series)?;
@@ -814,7 +853,11 @@ fn run_trial(args: &TrialRunArgs) -> Result<(), CliError> {
     let mut results = Vec::new();
     let mut series = None;
     for (r, s) in done {
-        results.push(r);
+        // The report is built from the stored files, exactly as a merge builds it (a
+        // JSON round trip may move the last digit of a float).
+        let stored: SeedResults =
+            read_json(&args.out.join(RESULTS_DIR).join(format!("seed-{}.json", r.seed)))?;
+        results.push(stored);
         if s.is_some() {
             series = s;
         }

@@ -305,7 +305,8 @@ impl Convergence {
     fn push(&mut self, t: f64, err_dps: f64) {
         self.first_t.get_or_insert(t);
         for (i, th) in THRESHOLDS_DPS.iter().enumerate() {
-            let above = !(err_dps.abs() < *th);
+            // NaN counts as above.
+            let above = err_dps.abs() >= *th || err_dps.is_nan();
             if above {
                 self.last_above[i] = Some(t);
             }
@@ -496,4 +497,77 @@ pub fn run(
         runtime_s,
     };
     Ok((result, keep_series.then_some(series)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn convergence_time_is_the_epoch_after_the_last_excursion() {
+        let mut c = Convergence::new();
+        let dt = 0.01;
+        for (k, e) in [0.2, 0.06, 0.03, 0.04, 0.005, 0.02, 0.004].iter().enumerate() {
+            c.push(k as f64 * dt, *e);
+        }
+        // Above 0.05 last at t = 0.01; above 0.01 last at t = 0.05.
+        assert!((c.time(0, dt).unwrap() - 0.02).abs() < 1e-12);
+        assert!((c.time(1, dt).unwrap() - 0.06).abs() < 1e-12);
+        // Above at the end: never.
+        c.push(0.07, 0.02);
+        assert_eq!(c.time(1, dt), None);
+        assert!(c.time(0, dt).is_some());
+        // Below from the first epoch: the first epoch's time; NaN counts as above.
+        let mut d = Convergence::new();
+        d.push(1.0, 0.001);
+        assert_eq!(d.time(0, dt), Some(1.0));
+        d.push(1.01, f64::NAN);
+        assert_eq!(d.time(0, dt), None);
+    }
+
+    #[test]
+    fn configurations_pick_their_walk_and_aids() {
+        assert_eq!(TrialConfig::RotZuptHeading.walk(), WalkKind::Rotating);
+        assert_eq!(TrialConfig::NorotZupt.walk(), WalkKind::Still);
+        assert!(TrialConfig::NorotZuptHeading.heading() && !TrialConfig::RotZupt.heading());
+        assert!(TrialConfig::Protocol.rotating());
+        let setting = FilterSetting {
+            spec: estim::sensors::ImuPreset::Gx3_25.spec(),
+            zaru: false,
+            rate_hz: 100.0,
+            platform_rate: 36f64.to_radians(),
+            axis: Vector3::y(),
+            lever_arm_b: Vector3::zeros(),
+            mechanization_allowance: 0.1,
+        };
+        let rot = setting
+            .navigator(TrialConfig::RotZupt, EngineConfig::ekf())
+            .unwrap();
+        assert!(rot.platform.is_some() && rot.zaru_sigma.is_none());
+        let norot = setting
+            .navigator(TrialConfig::NorotZupt, EngineConfig::ukf())
+            .unwrap();
+        assert!(norot.platform.is_none());
+        assert_eq!(norot.engine.name(), "ukf");
+        // Less mechanization allowance: less accelerometer white noise.
+        let full = FilterSetting {
+            mechanization_allowance: 1.0,
+            ..setting.clone()
+        };
+        let n_full = full
+            .navigator(TrialConfig::RotZupt, EngineConfig::ekf())
+            .unwrap()
+            .noise
+            .accel_vrw;
+        assert!(rot.noise.accel_vrw.x < n_full.x);
+        let with_zaru = FilterSetting {
+            zaru: true,
+            ..setting
+        };
+        assert!(with_zaru
+            .navigator(TrialConfig::NorotZupt, EngineConfig::ekf())
+            .unwrap()
+            .zaru_sigma
+            .is_some());
+    }
 }

@@ -417,6 +417,20 @@ fn markdown(
         fmt_na(p0.map(|i| i.yaw / DEG), 1),
         fmt_na(p0.map(|i| i.gyro_bias / DEG), 3),
     );
+    if settings.extras_every > 1 && (settings.protocol || settings.robustness) {
+        let _ = writeln!(
+            m,
+            "- the full protocol and the robustness variants run on the seeds ≡ 1 (mod {}) only",
+            settings.extras_every
+        );
+    }
+    if settings.filters.iter().any(|f| f == "ukf") && settings.ukf_every > 1 {
+        let _ = writeln!(
+            m,
+            "- the UKF (about ten times the EKF's cost) runs on the seeds ≡ 1 (mod {}) only; each row gives its own seed count\n",
+            settings.ukf_every
+        );
+    }
     let _ = writeln!(
         m,
         "**Which truth.** Biases are scored against the *effective* bias the filter sees: the simulator's additive bias plus the platform-rate leakage through scale factor and misalignment `A_g â θ̇_p` (and g-sensitivity) for the gyro, plus the gravity leakage `A_a C_n^b(−g)` for the accelerometer. \
@@ -881,10 +895,10 @@ fn draw(
         save("fig4_xy_gyro_bias.png", fig)?;
     }
     let mut panels = Vec::new();
-    for a in 0..3 {
+    for (a, name) in names.iter().enumerate() {
         for c in [rot, norot] {
             panels.extend(bias_panel(
-                &format!("{c}: {}-accelerometer bias", names[a]),
+                &format!("{c}: {name}-accelerometer bias"),
                 "m/s²",
                 set,
                 c,
