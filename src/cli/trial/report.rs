@@ -563,15 +563,20 @@ fn markdown(
     let _ = writeln!(
         m,
         "\nThe band is a test of the mean of the run averages; with few seeds it is wide, with many it is narrow and any model mismatch shows. \
-         The horizontal position of the norot configurations is not expected to be consistent: heading is unobservable there, its σ grows to tens of degrees and the linearised covariance stops describing the position error. \
-         The accelerometer bias along the rotation axis is not observable from a ZUPT (it stays paired with the tilt about the other horizontal axis; see Observability), so its NEES only tests the prior.\n"
+         The horizontal position of the norot configurations is not expected to be consistent: heading is unobservable there, its σ grows to tens of degrees and the linearised covariance stops describing the position error.\n"
     );
 
     let _ = writeln!(m, "## Accelerometer bias along the rotation axis\n");
+    let ax = axis_index(settings);
+    let rot_row = find(main, "rot-zupt", &settings.filters[0]);
     let _ = writeln!(
         m,
-        "Turning about body {axis} modulates the biases on the two perpendicular axes (their effect on the navigation frame averages out over a turn and their pattern separates them from tilt), but the bias along the axis keeps a fixed direction relative to the walking direction and is indistinguishable from a tilt about the other horizontal axis: `δv̇ = f^n × φ − C_b^n δb_a` has the same ZUPT signature for both. \
-         It is therefore excluded from the 0.05 m/s² claim; its measured error is in the table above (column Δb_a{axis}).\n"
+        "Turning about body {axis} modulates the biases on the two perpendicular axes, so their pattern separates them from tilt; the bias along the axis keeps its direction and, for a stationary IMU, is indistinguishable from a tilt about the other horizontal axis (`δv̇ = f^n × φ − C_b^n δb_a` gives both the same ZUPT signature: the paired direction in the stationary rows of the observability table). \
+         The rotation does not help it, which is why the claim excludes it; in walking the foot's own pitch and the route's turns separate it, and the measured error is rot-zupt {} m/s² median, {} p95 (the perpendicular axes: {} and {} p95).\n",
+        fmt_na(rot_row.and_then(|r| r.accel_err_end[ax].median), 4),
+        fmt_na(rot_row.and_then(|r| r.accel_err_end[ax].p95), 4),
+        fmt_na(rot_row.and_then(|r| r.accel_err_end[(ax + 1) % 3].p95), 4),
+        fmt_na(rot_row.and_then(|r| r.accel_err_end[(ax + 2) % 3].p95), 4),
     );
 
     if let Some(r) = main.iter().find(|r| r.config == "protocol") {
@@ -582,13 +587,13 @@ fn markdown(
         );
         let _ = writeln!(
             m,
-            "Over {} seeds: the z-gyro error at the end (after the still half) is {} °/s median ({} p95); σ_gz/σ₀ {}; heading drift {} °/10 min median; end error {} m ({} %) median. \
-             With the platform stopped the z-gyro bias is again unobservable: the estimate freezes at the value learnt while turning and its σ grows only with the bias random walk; \
-             the heading error then grows with the remaining bias error (figure 6).\n",
+            "Over {} seeds: the z-gyro error at the end (after the still half) is {} °/s median ({} p95); σ_gz/σ₀ {} at the end (rot-zupt, turning throughout: {}); heading drift {} °/10 min median; end error {} m ({} %) median. \
+             With the platform stopped the z-gyro bias is seen only through the gait's own pitch swing (Discussion), so its σ grows back and the heading error grows with the remaining bias error (figure 6).\n",
             r.seeds,
             fmt_na(r.zgyro_err_end_dps_median, 4),
             fmt_na(r.zgyro_err_end_dps_p95, 4),
             fmt_na(r.zgyro_sigma_ratio_median, 2),
+            fmt_na(find(main, "rot-zupt", &r.filter).and_then(|x| x.zgyro_sigma_ratio_median), 2),
             fmt_na(r.heading_drift_deg_per_10min_median, 2),
             fmt_na(r.end_error_m.median, 2),
             fmt_na(r.end_error_pct_median, 3),
@@ -628,7 +633,7 @@ fn markdown(
         );
     }
 
-    discussion(&mut m, settings, main, observability);
+    discussion(&mut m, settings, main, robustness, observability);
 
     if let Some(cases) = observability {
         let _ = writeln!(m, "## Observability (`estim observability`)\n");
@@ -681,7 +686,13 @@ fn markdown(
 }
 
 /// Why claims fail, with the measured numbers that explain it.
-fn discussion(m: &mut String, settings: &TrialSettings, main: &[Row], observability: Option<&[obs::Case]>) {
+fn discussion(
+    m: &mut String,
+    settings: &TrialSettings,
+    main: &[Row],
+    robustness: &[Row],
+    observability: Option<&[obs::Case]>,
+) {
     let f0 = &settings.filters[0];
     let gm = settings
         .preset
@@ -727,6 +738,27 @@ fn discussion(m: &mut String, settings: &TrialSettings, main: &[Row], observabil
             fmt_na(rot.zgyro_err_end_dps_median, 4),
             fmt_opt(rot.zgyro_t001_s_median, 0),
             fmt_opt(rot.zgyro_t001_s_p95, 0),
+        );
+    }
+    let get = |v: &str| robustness.iter().find(|r| r.variant == v);
+    let ba = |r: Option<&Row>| fmt_na(r.and_then(|r| r.nees_blocks.get(4)).map(|b| b.mean), 2);
+    let g = |r: Option<&Row>| fmt_na(r.and_then(|r| r.nees_blocks.get(1)).map(|b| b.mean), 2);
+    let z = |r: Option<&Row>| fmt_na(r.and_then(|r| r.zgyro_err_end_dps_median), 4);
+    if !robustness.is_empty() {
+        let _ = writeln!(
+            m,
+            "**Robustness.** A 10 mm lever arm the filter does not know leaves the z-gyro bias converged ({} °/s at the end) but biases the ZUPT, which the accelerometer-bias states absorb: their NEES is {} (3 dof); the lever-arm ZUPT brings it to {}. \
+             An unmodelled 0.05 % scale factor makes the accelerometer-bias NEES {} (the gravity leakage through the rotating axes); the allowance restores {}. \
+             An unmodelled 0.05° misalignment breaks the 15-state filter: the z-gyro error ends at {} °/s (gyro-bias NEES {}); the leakage allowance makes the accelerometer bias honest but not the gyro bias ({} °/s, NEES {}) — the leakage is deterministic and modulated at the platform rate, which a random walk does not describe; misalignment states would be needed.\n",
+            z(get("lever-arm-10mm")),
+            ba(get("lever-arm-10mm")),
+            ba(get("lever-arm-10mm+lever-zupt")),
+            ba(get("scale-factor-0.05%")),
+            ba(get("scale-factor-0.05%+allowance")),
+            z(get("misalignment-0.05deg")),
+            g(get("misalignment-0.05deg")),
+            z(get("misalignment-0.05deg+allowance")),
+            g(get("misalignment-0.05deg+allowance")),
         );
     }
     let low: Vec<String> = main
