@@ -280,3 +280,68 @@ where
         self.counter.reset();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use estim_core::Ekf;
+    use estim_models::GeodeticPosition;
+    use estim_sensors::ImuSample;
+    use nalgebra::{SMatrix, UnitQuaternion, Vector3};
+
+    fn engine() -> Ekf<f64, InsState<f64>, 15> {
+        let x0 = InsState::new(
+            GeodeticPosition::from_degrees(45.0, 10.0, 0.0),
+            Vector3::new(0.05, 0.0, 0.0),
+            UnitQuaternion::identity(),
+        );
+        Ekf::new(x0, SMatrix::<f64, 15, 15>::identity() * 1e-2).unwrap()
+    }
+
+    fn input(sample: &ImuSample, statistic: f64) -> AidInput<'_> {
+        AidInput {
+            index: 0,
+            t: 0.0,
+            sample,
+            dt: 0.01,
+            stance: true,
+            statistic,
+            threshold: 1e6,
+            stance_start: false,
+            stance_end: false,
+        }
+    }
+
+    #[test]
+    fn zupt_noise_follows_the_statistic() {
+        let sample = ImuSample::new(0.0, Vector3::zeros(), Vector3::new(0.0, 0.0, -9.81));
+        let nis = |c: f64, statistic: f64| {
+            let mut aid = ZuptAid::new(Zupt::new(0.01).unwrap())
+                .unwrap()
+                .with_statistic_noise(c);
+            let mut events = Vec::new();
+            aid.epoch(&input(&sample, statistic), &mut engine(), &mut events);
+            events.iter().find_map(NavEvent::nis).unwrap()
+        };
+        // Off (c = 0) the statistic is ignored; on, σ² = σ² + c² T enlarges S.
+        assert_eq!(nis(0.0, 1e4), nis(0.0, 1.0));
+        assert!(nis(1e-3, 1e4) < 0.9 * nis(0.0, 1e4));
+        // A non-finite scale is off.
+        assert_eq!(nis(f64::NAN, 1e4), nis(0.0, 1e4));
+    }
+
+    #[test]
+    fn zaru_gate_skips_a_rolling_foot() {
+        let sample = ImuSample::new(0.0, Vector3::new(0.01, 0.0, 0.0), Vector3::new(0.0, 0.0, -9.81));
+        let zaru = Zaru::all_axes(0.01).unwrap();
+        let run = |statistic: f64| {
+            let mut aid = ZaruAid::new(zaru).unwrap().with_max_statistic(100.0);
+            let mut events = Vec::new();
+            aid.epoch(&input(&sample, statistic), &mut engine(), &mut events);
+            events.len()
+        };
+        assert_eq!(run(50.0), 1);
+        assert_eq!(run(150.0), 0);
+        assert_eq!(run(f64::NAN), 0);
+    }
+}

@@ -882,7 +882,12 @@ mod tests {
         struct Quiet(f64);
         impl Aid<Engine, 15> for Quiet {
             fn name(&self) -> &str {
-                "quiet"
+                // The parameter reaches the aid: 1.5 m names it.
+                if self.0 == 1.5 {
+                    "quiet"
+                } else {
+                    "quiet-misread"
+                }
             }
             fn epoch(&mut self, _: &AidInput<'_>, _: &mut Engine, _: &mut Vec<NavEvent>) {}
         }
