@@ -1,0 +1,352 @@
+//! The named criterion benchmarks of the 15-state pedestrian INS (issue 11), whose IDs
+//! stay fixed so that results compare over time:
+//!
+//! | ID | what one iteration is |
+//! | --- | --- |
+//! | `ins15/predict` | one IMU sample through [`Ekf::predict`]: mechanization, Φ and Q_d of the low-cost model (the navigator's default second-order discretisation, [`NavigatorConfig::default`]'s noise), covariance step, checks |
+//! | `ins15/zupt_update` | one ZUPT ([`Zupt`], the navigator's model, declared selection) through [`Ekf::update`] with a χ² gate, Joseph form, reset |
+//! | `ins15/heading_update` | one absolute heading fix ([`HeadingFix`], 1-D, column block on φ) |
+//! | `ukf/ins15_step` | [`Ukf`] predict + ZUPT |
+//! | `iekf/ins15_zupt_update` | the iterated EKF (≤ 5 Gauss–Newton steps) on the ZUPT |
+//! | `dense/ins15_predict` | the generic dense path of the same predict: F and Q_c written as 15×15 matrices, [`discretise`] with dense products, dense `Φ P Φᵀ + Q_d` — the "before" of the structured pair |
+//! | `pipeline/paper_trial` | the simulated paper protocol (20 laps, ≈ 1290 s at 100 Hz, gx3-25 errors, 36 °/s rotation for 10 laps) through the navigator with its committed setup ([`setups::rotating_gx3_25`]: detector, ZUPT, ZARU), simulation excluded |
+//! | `pipeline/openshoe` | the real 820 Hz OpenShoe log through the navigator at OpenShoe's settings (skipped with a message when `../shared/data` is absent) |
+//!
+//! The pipelines report `Throughput::Elements(samples)`, so criterion prints IMU
+//! samples per second.
+//!
+//! Scenario of the per-operation benches: stance at 52° N, rotating about body y at
+//! 36 °/s, 100 Hz; P is the covariance after 1 s of predicts and ZUPTs from the
+//! navigator's P0, so it is dense and correlated as in use.
+//!
+//! Run (the integrator's quiet-machine figures):
+//! `cargo bench --bench ins15 -- --warm-up-time 1 --measurement-time 3`;
+//! a quick look: `cargo bench --bench ins15 -- --quick`.
+
+use std::hint::black_box;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+use estim_aiding::aids::HeadingFix;
+use estim_aiding::navigator::{alignment_window, NavigatorConfig, PedestrianNavigator};
+use estim_aiding::setups;
+use estim_aiding::zupt::Zupt;
+use estim_core::{ChiSquareGate, Discrete, Ekf, EkfConfig, Estimator, ModelError, ProcessModel, Ukf};
+use estim_models::error_model::{dense_covariance_step, discretise, PhiAngleModel};
+use estim_models::{EulerAngles, GeodeticPosition, ImuInterval, ImuRates, InsState, LocalNed};
+use estim_sensors::simulator::Scenario;
+use estim_sensors::{ImuLog, ImuPreset, ImuSample};
+use nalgebra::{SMatrix, Vector1, Vector3};
+
+type M15 = SMatrix<f64, 15, 15>;
+
+/// IMU interval, s (100 Hz).
+const DT: f64 = 0.01;
+const DEG: f64 = std::f64::consts::PI / 180.0;
+/// Platform rotation rate about body y, rad/s.
+const OMEGA_R: f64 = 36.0 * DEG;
+const SEED: u64 = 20_240_611;
+
+/// The generic dense path of the low-cost model: F and Q_c written into 15×15
+/// matrices, [`discretise`] (dense `I + FΔt + ½F²Δt²` and `½(Φ Q_c Φᵀ + Q_c)Δt`), and
+/// no declared covariance step (the engine's dense `Φ P Φᵀ + Q_d`).
+struct DenseReference<'a>(&'a PhiAngleModel<f64>);
+
+impl ProcessModel<f64, 15> for DenseReference<'_> {
+    type State = InsState<f64>;
+    type Input = ImuInterval<f64>;
+
+    fn propagate(
+        &self,
+        x: &InsState<f64>,
+        u: &ImuInterval<f64>,
+        dt: f64,
+    ) -> Result<InsState<f64>, ModelError> {
+        self.0.propagate(x, u, dt)
+    }
+
+    fn discretise(
+        &self,
+        x: &InsState<f64>,
+        u: &ImuInterval<f64>,
+        dt: f64,
+    ) -> Result<Discrete<f64, 15>, ModelError> {
+        let (f, q_c) = self.0.continuous(x, u, dt)?;
+        let (phi, q_d) = discretise::<f64, 15, 30>(self.0.discretisation(), &f, &q_c, dt)?;
+        Ok(Discrete::analytic(phi, q_d))
+    }
+}
+
+/// Everything the per-operation benches share.
+struct Scene {
+    model: PhiAngleModel<f64>,
+    x: InsState<f64>,
+    imu: ImuInterval<f64>,
+    gyro: Vector3<f64>,
+    p: M15,
+    zupt: Zupt<f64>,
+}
+
+/// The IMU interval of a stance step rotating about body y at `OMEGA_R`.
+fn stance_interval(q_bn: &nalgebra::UnitQuaternion<f64>) -> ImuInterval<f64> {
+    let g_n = Vector3::new(0.0, 0.0, 9.81);
+    let omega = Vector3::new(0.0, OMEGA_R, 0.0);
+    let q_end = q_bn * nalgebra::UnitQuaternion::from_scaled_axis(omega * DT);
+    ImuInterval::new(
+        ImuRates::new(omega, q_bn.inverse_transform_vector(&-g_n)),
+        ImuRates::new(omega, q_end.inverse_transform_vector(&-g_n)),
+    )
+}
+
+fn gate() -> ChiSquareGate {
+    ChiSquareGate::new(0.9999, usize::MAX).expect("valid gate")
+}
+
+fn scene() -> Scene {
+    let config = NavigatorConfig::default();
+    let model = PhiAngleModel::low_cost(config.noise).expect("valid noise model");
+    let mut x = InsState::new(
+        GeodeticPosition::from_degrees(52.0, -1.2, 80.0),
+        Vector3::new(0.03, -0.02, 0.01),
+        EulerAngles::new(2.0 * DEG, -3.0 * DEG, 40.0 * DEG).to_quaternion(),
+    );
+    x.b_a = Vector3::new(0.02, -0.01, 0.03);
+    x.b_g = Vector3::new(0.1, -0.05, 0.08) * DEG;
+    let zupt = Zupt::new(config.zupt_sigma).expect("valid σ");
+    let gyro = Vector3::new(0.0, OMEGA_R, 0.0);
+    let mut ekf = Ekf::new(x, config.initial.covariance()).expect("valid initial belief");
+    let mut g = gate();
+    for _ in 0..100 {
+        let imu = stance_interval(&ekf.state().q_bn);
+        ekf.predict(&model, &imu, DT).expect("predict");
+        ekf.update(&zupt, &Vector3::zeros(), &gyro, &mut g).expect("ZUPT");
+    }
+    Scene {
+        model,
+        x,
+        imu: stance_interval(&x.q_bn),
+        gyro,
+        p: *ekf.covariance(),
+        zupt,
+    }
+}
+
+fn per_operation(c: &mut Criterion, s: &Scene) {
+    let ekf = Ekf::new(s.x, s.p).expect("valid belief");
+    let z = Vector3::zeros();
+    let mut g = c.benchmark_group("ins15");
+    g.bench_function("predict", |b| {
+        b.iter_batched_ref(
+            || ekf.clone(),
+            |e| e.predict(&s.model, black_box(&s.imu), DT),
+            BatchSize::SmallInput,
+        )
+    });
+    g.bench_function("zupt_update", |b| {
+        let mut gate = gate();
+        b.iter_batched_ref(
+            || ekf.clone(),
+            |e| e.update(&s.zupt, black_box(&z), &s.gyro, &mut gate),
+            BatchSize::SmallInput,
+        )
+    });
+    let yaw = s.x.euler().yaw + 0.5 * DEG;
+    g.bench_function("heading_update", |b| {
+        let mut gate = gate();
+        b.iter_batched_ref(
+            || ekf.clone(),
+            |e| {
+                e.update(
+                    &HeadingFix,
+                    black_box(&Vector1::new(yaw)),
+                    &(2.0 * DEG),
+                    &mut gate,
+                )
+            },
+            BatchSize::SmallInput,
+        )
+    });
+    g.finish();
+
+    let mut g = c.benchmark_group("ukf");
+    let ukf = Ukf::new(s.x, s.p).expect("valid belief");
+    g.bench_function("ins15_step", |b| {
+        let mut gate = gate();
+        b.iter_batched_ref(
+            || ukf.clone(),
+            |e| {
+                e.predict(&s.model, black_box(&s.imu), DT)?;
+                e.update(&s.zupt, black_box(&z), &s.gyro, &mut gate)
+            },
+            BatchSize::SmallInput,
+        )
+    });
+    g.finish();
+
+    let mut g = c.benchmark_group("iekf");
+    let iekf = Ekf::with_config(s.x, s.p, EkfConfig::iterated(5, 1e-10)).expect("valid config");
+    g.bench_function("ins15_zupt_update", |b| {
+        let mut gate = gate();
+        b.iter_batched_ref(
+            || iekf.clone(),
+            |e| e.update(&s.zupt, black_box(&z), &s.gyro, &mut gate),
+            BatchSize::SmallInput,
+        )
+    });
+    g.finish();
+
+    let mut g = c.benchmark_group("dense");
+    let dense = DenseReference(&s.model);
+    // The pair is only a before/after if both compute the same thing.
+    let (mut a, mut d) = (ekf.clone(), ekf.clone());
+    a.predict(&s.model, &s.imu, DT).expect("predict");
+    d.predict(&dense, &s.imu, DT).expect("predict");
+    let scale = d.covariance().amax();
+    assert!(
+        (a.covariance() - d.covariance()).amax() <= 1e-12 * scale,
+        "structured and dense predicts differ"
+    );
+    g.bench_function("ins15_predict", |b| {
+        b.iter_batched_ref(
+            || ekf.clone(),
+            |e| e.predict(&dense, black_box(&s.imu), DT),
+            BatchSize::SmallInput,
+        )
+    });
+    // The dense covariance product alone, for the flop-rate figure.
+    let (phi, q_d) = s.model.discrete(&s.x, &s.imu, DT).expect("discretise");
+    g.bench_function("ins15_covariance_step", |b| {
+        b.iter(|| dense_covariance_step(black_box(&s.p), black_box(&phi), black_box(&q_d)))
+    });
+    g.finish();
+}
+
+/// A walk ready for the navigator: the samples, the alignment period, start and heading.
+struct Walk {
+    samples: Vec<ImuSample<f64>>,
+    config: NavigatorConfig,
+    start: GeodeticPosition<f64>,
+    yaw: f64,
+    from_log: bool,
+}
+
+fn paper_trial() -> Walk {
+    let sc = Scenario::paper_trial().seed(SEED).build().expect("paper trial");
+    let truth: Vec<_> = sc.samples().collect();
+    let mut errors = ImuPreset::Gx3_25
+        .error_model::<f64>()
+        .simulator(sc.rate_hz(), SEED)
+        .expect("error simulator");
+    let samples = truth
+        .iter()
+        .map(|s| errors.apply(&s.imu()).expect("IMU sample").sample)
+        .collect();
+    let start = LocalNed::new(*sc.origin()).to_geodetic(&truth[0].p_n);
+    Walk {
+        samples,
+        config: setups::rotating_gx3_25(setups::PAPER_PLATFORM_RATE),
+        start,
+        yaw: truth[0].q_bn.euler_angles().2,
+        from_log: false,
+    }
+}
+
+fn openshoe() -> Option<Walk> {
+    use estim_aiding::detector::SlidingDetector;
+    use estim_models::{BiasModel, ImuNoise};
+    use estim_sensors::logs::{openshoe, ReadOptions};
+    let path = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data"))
+        .join("openshoe-adis16367-820hz/OpenShoeDataSet.txt");
+    if !path.is_file() {
+        eprintln!("SKIP pipeline/openshoe: {} not found", path.display());
+        return None;
+    }
+    let rec = match openshoe::read(&path, &ReadOptions::default()) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("SKIP pipeline/openshoe: {e}");
+            return None;
+        }
+    };
+    let ts = 1.0 / rec.imu.nominal_rate_hz().unwrap_or(820.0);
+    // OpenShoe's settings (as in aiding/tests/navigator.rs): per-sample σ 0.5 m/s² and
+    // 0.5 °/s as densities, W = 3, γ = 5000, ZUPT σ 0.01 m/s.
+    let mut config = NavigatorConfig {
+        detector: SlidingDetector::openshoe(),
+        noise: ImuNoise::isotropic(
+            0.5f64.to_radians() * ts.sqrt(),
+            0.5 * ts.sqrt(),
+            BiasModel::RandomConstant,
+            BiasModel::RandomConstant,
+        ),
+        zupt_sigma: 0.01,
+        ..NavigatorConfig::default()
+    };
+    config.initial.position = 1e-5;
+    config.initial.velocity = 1e-5;
+    config.initial.tilt = 0.1f64.to_radians();
+    config.initial.yaw = 0.1f64.to_radians();
+    Some(Walk {
+        samples: rec.imu.samples().to_vec(),
+        config,
+        start: GeodeticPosition::from_degrees(59.35, 18.07, 0.0),
+        yaw: 0.0,
+        from_log: true,
+    })
+}
+
+/// Every sample through a fresh navigator (built outside the timing) with its batch
+/// API ([`PedestrianNavigator::run`]: one epoch per sample, collected; the trajectory is
+/// dropped outside the timing).
+fn navigate(
+    nav: &mut estim_aiding::navigator::DefaultNavigator,
+    samples: &[ImuSample<f64>],
+) -> estim_aiding::navigator::Trajectory {
+    nav.run(samples).expect("navigation")
+}
+
+fn pipelines(c: &mut Criterion) {
+    let mut g = c.benchmark_group("pipeline");
+    g.sample_size(10);
+    g.warm_up_time(Duration::from_secs(1));
+    g.measurement_time(Duration::from_secs(8));
+    let walks = [("paper_trial", Some(paper_trial())), ("openshoe", openshoe())];
+    for (name, walk) in walks {
+        let Some(w) = walk else { continue };
+        let log = ImuLog::new(w.samples.clone(), name).expect("valid log");
+        let make = || {
+            if w.from_log {
+                PedestrianNavigator::from_log(w.config.clone(), &log, w.start, w.yaw)
+            } else {
+                let align = alignment_window(&log, w.config.alignment.duration);
+                PedestrianNavigator::new(w.config.clone(), align, w.start, w.yaw)
+            }
+            .expect("navigator")
+        };
+        // One run outside the timing: fail early, and check every sample is navigated.
+        let epochs = navigate(&mut make(), &w.samples).epochs.len();
+        assert!(epochs > 0 && epochs <= w.samples.len(), "{name}: {epochs} epochs");
+        let samples = &w.samples[..];
+        g.throughput(Throughput::Elements(samples.len() as u64));
+        g.bench_function(name, |b| {
+            b.iter_batched_ref(make, |nav| navigate(nav, samples), BatchSize::LargeInput)
+        });
+    }
+    g.finish();
+}
+
+fn benches(c: &mut Criterion) {
+    let s = scene();
+    per_operation(c, &s);
+    pipelines(c);
+}
+
+criterion_group! {
+    name = ins15;
+    config = Criterion::default()
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(3));
+    targets = benches
+}
+criterion_main!(ins15);
