@@ -9,8 +9,8 @@
 //! | `ukf/ins15_step` | [`Ukf`] predict + ZUPT |
 //! | `iekf/ins15_zupt_update` | the iterated EKF (≤ 5 Gauss–Newton steps) on the ZUPT |
 //! | `dense/ins15_predict` | the generic dense path of the same predict: F and Q_c written as 15×15 matrices, [`discretise`] with dense products, dense `Φ P Φᵀ + Q_d` — the "before" of the structured pair |
-//! | `pipeline/paper_trial` | the simulated paper protocol (20 laps, ≈ 1290 s at 100 Hz, gx3-25 errors, 36 °/s rotation for 10 laps) through the navigator with its committed setup ([`setups::rotating_gx3_25`]: detector, ZUPT, ZARU), simulation excluded |
-//! | `pipeline/openshoe` | the real 820 Hz OpenShoe log through the navigator at OpenShoe's settings (skipped with a message when `../shared/data` is absent) |
+//! | `pipeline/paper_trial` (`benches/pipeline.rs`) | the simulated paper protocol (20 laps, ≈ 1290 s at 100 Hz, gx3-25 errors, 36 °/s rotation for 10 laps) through the navigator with its committed setup ([`setups::rotating_gx3_25`]: detector, ZUPT, ZARU), simulation excluded |
+//! | `pipeline/openshoe` (`benches/pipeline.rs`) | the real 820 Hz OpenShoe log through the navigator at OpenShoe's settings (skipped with a message when `../shared/data` is absent) |
 //!
 //! The pipelines report `Throughput::Elements(samples)`, so criterion prints IMU
 //! samples per second.
@@ -20,24 +20,25 @@
 //! navigator's P0, so it is dense and correlated as in use.
 //!
 //! Run (the integrator's quiet-machine figures):
-//! `cargo bench --bench ins15 -- --warm-up-time 1 --measurement-time 3`;
-//! a quick look: `cargo bench --bench ins15 -- --quick`.
+//! `cargo bench --bench ins15 -- --warm-up-time 1 --measurement-time 3` and
+//! `cargo bench --bench pipeline`; a quick look: `cargo bench --bench ins15 -- --quick`.
 
 use std::hint::black_box;
-use std::path::PathBuf;
 use std::time::Duration;
 
-use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+mod support;
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use estim_aiding::aids::HeadingFix;
-use estim_aiding::navigator::{alignment_window, NavigatorConfig, PedestrianNavigator};
-use estim_aiding::setups;
+use estim_aiding::navigator::NavigatorConfig;
 use estim_aiding::zupt::Zupt;
 use estim_core::{ChiSquareGate, Discrete, Ekf, EkfConfig, Estimator, ModelError, ProcessModel, Ukf};
-use estim_models::error_model::{dense_covariance_step, discretise, PhiAngleModel};
-use estim_models::{EulerAngles, GeodeticPosition, ImuInterval, ImuRates, InsState, LocalNed};
-use estim_sensors::simulator::Scenario;
-use estim_sensors::{ImuLog, ImuPreset, ImuSample};
+use estim_models::error_model::{
+    dense_covariance_step, discretise, low_cost_covariance_step, structured_covariance_step, PhiAngleModel,
+};
+use estim_models::{EulerAngles, GeodeticPosition, ImuInterval, ImuRates, InsState};
 use nalgebra::{SMatrix, Vector1, Vector3};
+use support::Clock;
 
 type M15 = SMatrix<f64, 15, 15>;
 
@@ -46,7 +47,6 @@ const DT: f64 = 0.01;
 const DEG: f64 = std::f64::consts::PI / 180.0;
 /// Platform rotation rate about body y, rad/s.
 const OMEGA_R: f64 = 36.0 * DEG;
-const SEED: u64 = 20_240_611;
 
 /// The generic dense path of the low-cost model: F and Q_c written into 15×15
 /// matrices, [`discretise`] (dense `I + FΔt + ½F²Δt²` and `½(Φ Q_c Φᵀ + Q_c)Δt`), and
@@ -132,7 +132,7 @@ fn scene() -> Scene {
     }
 }
 
-fn per_operation(c: &mut Criterion, s: &Scene) {
+fn per_operation(c: &mut Criterion<Clock>, s: &Scene) {
     let ekf = Ekf::new(s.x, s.p).expect("valid belief");
     let z = Vector3::zeros();
     let mut g = c.benchmark_group("ins15");
@@ -166,6 +166,23 @@ fn per_operation(c: &mut Criterion, s: &Scene) {
             },
             BatchSize::SmallInput,
         )
+    });
+    g.finish();
+
+    // The parts of `ins15/predict`, for the profile (not stable IDs).
+    let mut g = c.benchmark_group("ins15_parts");
+    g.bench_function("mechanization", |b| {
+        b.iter(|| s.model.propagate(black_box(&s.x), black_box(&s.imu), DT))
+    });
+    g.bench_function("phi_qd", |b| {
+        b.iter(|| s.model.discrete(black_box(&s.x), black_box(&s.imu), DT))
+    });
+    let (phi, q_d) = s.model.discrete(&s.x, &s.imu, DT).expect("discretise");
+    g.bench_function("covariance_step/low_cost", |b| {
+        b.iter(|| low_cost_covariance_step(black_box(&s.p), black_box(&phi), black_box(&q_d)))
+    });
+    g.bench_function("covariance_step/partitioned", |b| {
+        b.iter(|| structured_covariance_step(black_box(&s.p), black_box(&phi), black_box(&q_d)))
     });
     g.finish();
 
@@ -222,129 +239,14 @@ fn per_operation(c: &mut Criterion, s: &Scene) {
     g.finish();
 }
 
-/// A walk ready for the navigator: the samples, the alignment period, start and heading.
-struct Walk {
-    samples: Vec<ImuSample<f64>>,
-    config: NavigatorConfig,
-    start: GeodeticPosition<f64>,
-    yaw: f64,
-    from_log: bool,
-}
-
-fn paper_trial() -> Walk {
-    let sc = Scenario::paper_trial().seed(SEED).build().expect("paper trial");
-    let truth: Vec<_> = sc.samples().collect();
-    let mut errors = ImuPreset::Gx3_25
-        .error_model::<f64>()
-        .simulator(sc.rate_hz(), SEED)
-        .expect("error simulator");
-    let samples = truth
-        .iter()
-        .map(|s| errors.apply(&s.imu()).expect("IMU sample").sample)
-        .collect();
-    let start = LocalNed::new(*sc.origin()).to_geodetic(&truth[0].p_n);
-    Walk {
-        samples,
-        config: setups::rotating_gx3_25(setups::PAPER_PLATFORM_RATE),
-        start,
-        yaw: truth[0].q_bn.euler_angles().2,
-        from_log: false,
-    }
-}
-
-fn openshoe() -> Option<Walk> {
-    use estim_aiding::detector::SlidingDetector;
-    use estim_models::{BiasModel, ImuNoise};
-    use estim_sensors::logs::{openshoe, ReadOptions};
-    let path = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data"))
-        .join("openshoe-adis16367-820hz/OpenShoeDataSet.txt");
-    if !path.is_file() {
-        eprintln!("SKIP pipeline/openshoe: {} not found", path.display());
-        return None;
-    }
-    let rec = match openshoe::read(&path, &ReadOptions::default()) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("SKIP pipeline/openshoe: {e}");
-            return None;
-        }
-    };
-    let ts = 1.0 / rec.imu.nominal_rate_hz().unwrap_or(820.0);
-    // OpenShoe's settings (as in aiding/tests/navigator.rs): per-sample σ 0.5 m/s² and
-    // 0.5 °/s as densities, W = 3, γ = 5000, ZUPT σ 0.01 m/s.
-    let mut config = NavigatorConfig {
-        detector: SlidingDetector::openshoe(),
-        noise: ImuNoise::isotropic(
-            0.5f64.to_radians() * ts.sqrt(),
-            0.5 * ts.sqrt(),
-            BiasModel::RandomConstant,
-            BiasModel::RandomConstant,
-        ),
-        zupt_sigma: 0.01,
-        ..NavigatorConfig::default()
-    };
-    config.initial.position = 1e-5;
-    config.initial.velocity = 1e-5;
-    config.initial.tilt = 0.1f64.to_radians();
-    config.initial.yaw = 0.1f64.to_radians();
-    Some(Walk {
-        samples: rec.imu.samples().to_vec(),
-        config,
-        start: GeodeticPosition::from_degrees(59.35, 18.07, 0.0),
-        yaw: 0.0,
-        from_log: true,
-    })
-}
-
-/// Every sample through a fresh navigator (built outside the timing) with its batch
-/// API ([`PedestrianNavigator::run`]: one epoch per sample, collected; the trajectory is
-/// dropped outside the timing).
-fn navigate(
-    nav: &mut estim_aiding::navigator::DefaultNavigator,
-    samples: &[ImuSample<f64>],
-) -> estim_aiding::navigator::Trajectory {
-    nav.run(samples).expect("navigation")
-}
-
-fn pipelines(c: &mut Criterion) {
-    let mut g = c.benchmark_group("pipeline");
-    g.sample_size(10);
-    g.warm_up_time(Duration::from_secs(1));
-    g.measurement_time(Duration::from_secs(8));
-    let walks = [("paper_trial", Some(paper_trial())), ("openshoe", openshoe())];
-    for (name, walk) in walks {
-        let Some(w) = walk else { continue };
-        let log = ImuLog::new(w.samples.clone(), name).expect("valid log");
-        let make = || {
-            if w.from_log {
-                PedestrianNavigator::from_log(w.config.clone(), &log, w.start, w.yaw)
-            } else {
-                let align = alignment_window(&log, w.config.alignment.duration);
-                PedestrianNavigator::new(w.config.clone(), align, w.start, w.yaw)
-            }
-            .expect("navigator")
-        };
-        // One run outside the timing: fail early, and check every sample is navigated.
-        let epochs = navigate(&mut make(), &w.samples).epochs.len();
-        assert!(epochs > 0 && epochs <= w.samples.len(), "{name}: {epochs} epochs");
-        let samples = &w.samples[..];
-        g.throughput(Throughput::Elements(samples.len() as u64));
-        g.bench_function(name, |b| {
-            b.iter_batched_ref(make, |nav| navigate(nav, samples), BatchSize::LargeInput)
-        });
-    }
-    g.finish();
-}
-
-fn benches(c: &mut Criterion) {
+fn benches(c: &mut Criterion<Clock>) {
     let s = scene();
     per_operation(c, &s);
-    pipelines(c);
 }
 
 criterion_group! {
     name = ins15;
-    config = Criterion::default()
+    config = Criterion::default().with_measurement(Clock::from_env())
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(3));
     targets = benches

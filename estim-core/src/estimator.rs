@@ -238,29 +238,48 @@ pub(crate) fn check_noise<T: RealField + Copy, D: Dim>(
 where
     DefaultAllocator: Allocator<D, D>,
 {
-    if !q.iter().all(|v| v.is_finite()) {
+    // Finiteness (`v − v` is NaN for NaN and ±∞) and the scale max |q| in eight
+    // independent lanes, so that the pass vectorises (Q_d is checked at every predict).
+    let values = q.as_slice();
+    let mut nan = [T::zero(); 8];
+    let mut big = [T::zero(); 8];
+    let mut chunks = values.chunks_exact(8);
+    for chunk in &mut chunks {
+        for ((s, b), &v) in nan.iter_mut().zip(big.iter_mut()).zip(chunk) {
+            *s += v - v;
+            *b = b.max(v.abs());
+        }
+    }
+    for (k, &v) in chunks.remainder().iter().enumerate() {
+        nan[k] += v - v;
+        big[k] = big[k].max(v.abs());
+    }
+    if nan.iter().fold(T::zero(), |a, &s| a + s) != T::zero() {
         return Err(FilterError::NonFinite(what));
     }
+    let scale = big.iter().fold(T::zero(), |a, &b| a.max(b));
     let n = q.nrows();
     if (0..n).any(|i| q[(i, i)] < T::zero()) {
         return Err(FilterError::NotPositiveDefinite { what });
     }
-    let scale = q.amax();
-    let mut asym = T::zero();
-    for i in 0..n {
-        for j in 0..i {
-            asym = asym.max((q[(i, j)] - q[(j, i)]).abs());
+    // Symmetry to √ε · scale: a branch-free test per pair, the measure only on failure.
+    let tol = T::default_epsilon().sqrt() * scale;
+    let mut asymmetric = false;
+    for j in 0..n {
+        for i in (j + 1)..n {
+            asymmetric |= (q[(i, j)] - q[(j, i)]).abs() > tol;
         }
     }
-    let asym = if scale > T::zero() {
-        asym / scale
-    } else {
-        T::zero()
-    };
-    if asym > T::default_epsilon().sqrt() {
+    if asymmetric && scale > T::zero() {
+        let mut asym = T::zero();
+        for j in 0..n {
+            for i in (j + 1)..n {
+                asym = asym.max((q[(i, j)] - q[(j, i)]).abs());
+            }
+        }
         return Err(FilterError::NotSymmetric {
             what,
-            asymmetry: nalgebra::try_convert(asym).unwrap_or(f64::NAN),
+            asymmetry: nalgebra::try_convert(asym / scale).unwrap_or(f64::NAN),
         });
     }
     Ok(())

@@ -7,9 +7,17 @@ use crate::error::FilterError;
 
 /// Whether every entry is finite, without an early exit so the loop vectorises:
 /// `v − v` is 0 for finite v and NaN for NaN or ±∞, and NaN propagates through the sum.
+/// One accumulator per row, so that the additions of a column are independent (a
+/// single running sum would be one dependency chain of R·C additions).
 #[allow(clippy::eq_op)] // `v - v` is the finiteness test, not a mistake.
 pub fn all_finite<T: RealField + Copy, const R: usize, const C: usize>(a: &SMatrix<T, R, C>) -> bool {
-    a.iter().fold(T::zero(), |acc, &v| acc + (v - v)) == T::zero()
+    let mut acc = [T::zero(); R];
+    for column in a.as_slice().chunks_exact(R.max(1)) {
+        for (s, &v) in acc.iter_mut().zip(column) {
+            *s += v - v;
+        }
+    }
+    acc.iter().fold(T::zero(), |sum, &s| sum + s) == T::zero()
 }
 
 /// `½ (A + Aᵀ)`.

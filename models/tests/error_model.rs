@@ -30,7 +30,7 @@ use estim_core::jacobian::{numerical_transition, transition};
 use estim_core::lie::exp_so3;
 use estim_core::{Discrete, Manifold, ProcessModel};
 use estim_models::error_model::{
-    block_covariance_step, covariance_step_cost, dense_covariance_step, discretise,
+    block_covariance_step, covariance_step_cost, dense_covariance_step, discretise, low_cost_covariance_step,
     partitioned_covariance_step, structured_covariance_step, BiasModel, Discretisation, ErrorModelTerms,
     ImuNoise, PhiAngleModel,
 };
@@ -656,13 +656,19 @@ proptest! {
         let m = if which < 3 { low_cost(d) } else { full(d) };
         let (phi, q_d) = m.discrete(&x, &u, dt).unwrap();
         let dense = dense_covariance_step(&p, &phi, &q_d);
-        // The covariance step the model declares to the engines.
-        let structured = m.discretise(&x, &u, dt).unwrap().propagate_covariance(&p, &phi);
-        prop_assert_eq!(structured, structured_covariance_step(&p, &phi, &q_d));
+        // The covariance step the model declares to the engines: the low-cost kernel
+        // for the low-cost terms, the structured step otherwise.
+        let declared = m.discretise(&x, &u, dt).unwrap().propagate_covariance(&p, &phi);
+        let structured = structured_covariance_step(&p, &phi, &q_d);
+        if which < 3 {
+            prop_assert_eq!(declared, low_cost_covariance_step(&p, &phi, &q_d));
+        } else {
+            prop_assert_eq!(declared, structured);
+        }
         // The 15-state Φ takes the partitioned path (bias rows diagonal).
         prop_assert_eq!(Some(structured), partitioned_covariance_step::<f64, 15, 9, 6>(&p, &phi, &q_d));
         let blocks = block_covariance_step(&p, &phi, &q_d);
-        for y in [structured, blocks] {
+        for y in [declared, structured, blocks] {
             // 1e-12 relative to the largest entry (a covariance's scale), and exactly
             // symmetric (the dense product is symmetric only to rounding).
             prop_assert!((y - dense).amax() <= 1e-12 * dense.amax(), "{}", (y - dense).amax() / dense.amax());

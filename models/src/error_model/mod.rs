@@ -147,6 +147,7 @@
 mod covariance;
 mod discretise;
 mod dynamics;
+mod low_cost;
 
 use core::marker::PhantomData;
 
@@ -166,6 +167,7 @@ pub use covariance::{
 };
 pub use discretise::discretise;
 pub use dynamics::{normal_gravity_gradient, CoreBlocks, CoreLayout, Linearisation};
+pub use low_cost::low_cost_covariance_step;
 
 /// Which terms of the phi-angle error model are kept.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -497,7 +499,13 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> PhiAngleModel<T, U> {
         Ok((f, q_c))
     }
 
-    /// Φ and Q_d of a step, from one linearisation (and one exponential).
+    /// Φ and Q_d of a step, from one linearisation (and, with Van Loan, one
+    /// exponential).
+    ///
+    /// The low-cost terms with the first- or second-order discretisation take the
+    /// block-wise closed form (equal to [`discretise`] of [`continuous`](Self::continuous)
+    /// to rounding; the fast path's module documentation, `low_cost.rs`); everything
+    /// else is `discretise(continuous(…))`.
     #[allow(clippy::type_complexity)]
     pub fn discrete(
         &self,
@@ -505,6 +513,12 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> PhiAngleModel<T, U> {
         imu: &U,
         dt: T,
     ) -> Result<(SMatrix<T, 15, 15>, SMatrix<T, 15, 15>), ErrorModelError> {
+        if self.terms == ErrorModelTerms::LowCost {
+            let lin = self.linearise(x, imu, dt)?;
+            if let Some(fast) = low_cost::low_cost_discrete(self.discretisation, &lin, &self.noise) {
+                return fast;
+            }
+        }
         let (f, q_c) = self.continuous(x, imu, dt)?;
         discretise::<T, 15, 30>(self.discretisation, &f, &q_c, dt)
     }
@@ -522,9 +536,16 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> ProcessModel<T, 15> for PhiAngle
     }
 
     /// Φ and Q_d from one linearisation ([`Self::discrete`]), with the structured
-    /// covariance step.
+    /// covariance step: [`low_cost_covariance_step`] for the low-cost terms,
+    /// [`structured_covariance_step`] otherwise.
     fn discretise(&self, x: &InsState<T>, u: &U, dt: T) -> Result<Discrete<T, 15>, ModelError> {
-        Ok(structured_discrete(self.discrete(x, u, dt)?))
+        let (phi, q_d) = self.discrete(x, u, dt)?;
+        Ok(match self.terms {
+            ErrorModelTerms::LowCost => {
+                Discrete::analytic(phi, q_d).with_covariance_step(low_cost_covariance_step::<T>)
+            }
+            ErrorModelTerms::Full => structured_discrete((phi, q_d)),
+        })
     }
 }
 

@@ -1,0 +1,466 @@
+//! The fast path of the low-cost model ([`ErrorModelTerms::LowCost`]): Φ and Q_d
+//! written block by block from the known sparsity of F, and a covariance step that
+//! touches only the non-zero blocks of that Φ.
+//!
+//! # Φ and Q_d in closed form
+//! With the low-cost F (module documentation of [`super`]: `F_pv = I`, `F_vφ = A =
+//! −[f̄^n×]`, `F_v,ba = F_φ,bg = B = −Ĉ_b^n`, `F_ba = diag(d_a)`, `F_bg = diag(d_g)`,
+//! d = −1/τ or 0), the only non-zero blocks of F² are
+//! `(p,φ) = A`, `(p,ba) = B`, `(v,ba) = B D_a`, `(v,bg) = A B`, `(φ,bg) = B D_g` and the
+//! squared bias diagonals, so the second-order `Φ = I + FΔt + ½F²Δt²` is
+//!
+//! ```text
+//! δp: [I  IΔt  ½AΔt²  ½BΔt²             0          ]
+//! δv: [0  I    AΔt    BΔt + ½B D_a Δt²  ½A B Δt²   ]
+//! φ:  [0  0    I      0                 BΔt + ½B D_g Δt²]
+//! δb: diag(1 + dΔt + ½d²Δt²)              (first order: drop the Δt² terms)
+//! ```
+//!
+//! Q_c is block-diagonal (`Q_v = Ĉ diag(σ_vrw²) Ĉᵀ`, `Q_φ = Ĉ diag(σ_arw²) Ĉᵀ`, the
+//! bias PSDs), so `Φ Q_c Φᵀ = Σ_j Φ_{:,j} Q_jj Φ_{:,j}ᵀ` over the four noisy block
+//! columns, written block by block; the second-order `Q_d = ½(Φ Q_c Φᵀ + Q_c)Δt` (the
+//! first order `Q_c Δt`), symmetrised as [`discretise`](super::discretise) does. The
+//! result equals the dense [`discretise`](super::discretise) of the same F and Q_c to
+//! rounding (`tests/error_model_fast_path.rs`, a property test over random states,
+//! inputs and noise models), at the cost of about twenty 3×3 products instead of three
+//! 15×15 ones.
+//!
+//! # The covariance step
+//! [`low_cost_covariance_step`] checks (exactly, without branches per entry) that Φ
+//! has the pattern
+//!
+//! ```text
+//! [I  D  X  X  X]     I: identity, D: diagonal, X: any 3×3 block,
+//! [0  I  X  X  X]     0: zero (the second-order Φ above, the first-order one, and
+//! [0  0  I  0  X]        Van Loan's exponential with its structurally exact
+//! [0  0  0  D  0]        entries set, all have it)
+//! [0  0  0  0  D]
+//! ```
+//!
+//! and otherwise falls back to [`structured_covariance_step`]. With the pattern, `Z =
+//! P Φᵀ` is formed column by column as combinations of P's columns (each column of Z
+//! needs only the non-zero entries of one row of Φ: 11 columns of P at most), `X =
+//! Zᵀ = Φ P`, then the upper triangle of `Y = X Φᵀ` the same way (a column of Y in
+//! block j needs its first 3(j+1) rows only), mirrored, plus Q_d: about 1.7·10³
+//! multiply–adds where the dense product takes 6.75·10³, and every inner loop runs
+//! over a contiguous 15-vector, so the compiler vectorises it.
+
+use nalgebra::{Matrix3, RealField, SMatrix, Vector3};
+
+use super::covariance::structured_covariance_step;
+use super::dynamics::Linearisation;
+use super::{Discretisation, ErrorModelError, ImuNoise};
+
+/// Dimension of the low-cost error state.
+const N: usize = 15;
+
+/// The non-zero 3×3 blocks of the low-cost F and Q_c at one linearisation.
+#[derive(Debug, Clone, Copy)]
+struct Blocks<T: RealField + Copy> {
+    /// `F_vφ = −[f̄^n×]`.
+    a: Matrix3<T>,
+    /// `F_v,ba = F_φ,bg = −Ĉ_b^n`.
+    b: Matrix3<T>,
+    /// Diagonal of `F_ba`, `F_bg` (s⁻¹).
+    d_a: Vector3<T>,
+    d_g: Vector3<T>,
+    /// `Ĉ diag(σ_vrw²) Ĉᵀ`, `Ĉ diag(σ_arw²) Ĉᵀ`.
+    q_v: Matrix3<T>,
+    q_phi: Matrix3<T>,
+    /// Bias driving-noise PSDs.
+    q_a: Vector3<T>,
+    q_g: Vector3<T>,
+}
+
+fn skew<T: RealField + Copy>(v: &Vector3<T>) -> Matrix3<T> {
+    let z = T::zero();
+    Matrix3::new(z, -v.z, v.y, v.z, z, -v.x, -v.y, v.x, z)
+}
+
+/// `C diag(s) Cᵀ` for a rotation C.
+fn rotate_diagonal<T: RealField + Copy>(c: &Matrix3<T>, s: &Vector3<T>) -> Matrix3<T> {
+    let cs = Matrix3::from_fn(|i, j| c[(i, j)] * s[j]);
+    cs * c.transpose()
+}
+
+/// `M diag(d)`.
+fn scale_columns<T: RealField + Copy>(m: &Matrix3<T>, d: &Vector3<T>) -> Matrix3<T> {
+    Matrix3::from_fn(|i, j| m[(i, j)] * d[j])
+}
+
+/// `M diag(d) Mᵀ`, i.e. `Σ_j d_j m_j m_jᵀ` over the columns of M.
+fn weighted_gram<T: RealField + Copy>(m: &Matrix3<T>, d: &Vector3<T>) -> Matrix3<T> {
+    scale_columns(m, d) * m.transpose()
+}
+
+fn write<T: RealField + Copy>(out: &mut SMatrix<T, N, N>, r: usize, c: usize, block: &Matrix3<T>) {
+    out.fixed_view_mut::<3, 3>(r, c).copy_from(block);
+}
+
+fn write_diagonal<T: RealField + Copy>(out: &mut SMatrix<T, N, N>, r: usize, d: &Vector3<T>) {
+    for i in 0..3 {
+        out[(r + i, r + i)] = d[i];
+    }
+}
+
+/// Φ and Q_d of the low-cost model by [`Discretisation::FirstOrder`] or
+/// [`Discretisation::SecondOrder`] (module documentation); `None` for Van Loan (the
+/// caller then takes the dense exponential). Validates like
+/// [`discretise`](super::discretise): `dt` positive and finite, the blocks finite.
+#[allow(clippy::type_complexity)]
+pub(crate) fn low_cost_discrete<T: RealField + Copy>(
+    method: Discretisation,
+    lin: &Linearisation<T>,
+    noise: &ImuNoise<T>,
+) -> Option<Result<(SMatrix<T, N, N>, SMatrix<T, N, N>), ErrorModelError>> {
+    let second = match method {
+        Discretisation::FirstOrder => false,
+        Discretisation::SecondOrder => true,
+        Discretisation::VanLoan => return None,
+    };
+    Some(discrete(second, lin, noise))
+}
+
+#[allow(clippy::type_complexity)]
+fn discrete<T: RealField + Copy>(
+    second: bool,
+    lin: &Linearisation<T>,
+    noise: &ImuNoise<T>,
+) -> Result<(SMatrix<T, N, N>, SMatrix<T, N, N>), ErrorModelError> {
+    noise.validate()?;
+    let dt = lin.dt;
+    if !(dt > T::zero() && dt.is_finite()) {
+        return Err(ErrorModelError::InvalidTimeStep(
+            nalgebra::try_convert(dt).unwrap_or(f64::NAN),
+        ));
+    }
+    let k = Blocks {
+        a: -skew(&lin.f_n),
+        b: -lin.c_bn,
+        d_a: noise.accel_bias.decay_rate(),
+        d_g: noise.gyro_bias.decay_rate(),
+        q_v: rotate_diagonal(&lin.c_bn, &noise.accel_vrw.component_mul(&noise.accel_vrw)),
+        q_phi: rotate_diagonal(&lin.c_bn, &noise.gyro_arw.component_mul(&noise.gyro_arw)),
+        q_a: noise.accel_bias.psd(),
+        q_g: noise.gyro_bias.psd(),
+    };
+    let finite = k.a.iter().chain(k.b.iter()).all(|v| v.is_finite());
+    if !finite {
+        return Err(ErrorModelError::NonFinite("F"));
+    }
+    let finite = k.q_v.iter().chain(k.q_phi.iter()).all(|v| v.is_finite());
+    if !finite {
+        return Err(ErrorModelError::NonFinite("Q_c"));
+    }
+    let half: T = nalgebra::convert(0.5);
+    let one = Vector3::repeat(T::one());
+    let (p, v, f, ba, bg) = (0, 3, 6, 9, 12);
+
+    // Φ (module documentation); the second-order terms are (FΔt)² / 2.
+    let a_dt = k.a * dt;
+    let b_dt = k.b * dt;
+    let da_dt = k.d_a * dt;
+    let dg_dt = k.d_g * dt;
+    let (p_phi, p_ba, v_ba, v_bg, phi_bg, diag_a, diag_g) = if second {
+        let h2 = half * dt;
+        (
+            a_dt * h2,
+            b_dt * h2,
+            b_dt + scale_columns(&b_dt, &da_dt) * half,
+            a_dt * b_dt * half,
+            b_dt + scale_columns(&b_dt, &dg_dt) * half,
+            one + da_dt + da_dt.component_mul(&da_dt) * half,
+            one + dg_dt + dg_dt.component_mul(&dg_dt) * half,
+        )
+    } else {
+        let z = Matrix3::zeros();
+        (z, z, b_dt, z, b_dt, one + da_dt, one + dg_dt)
+    };
+    let mut phi = SMatrix::<T, N, N>::identity();
+    for i in 0..3 {
+        phi[(p + i, v + i)] = dt;
+    }
+    write(&mut phi, p, f, &p_phi);
+    write(&mut phi, p, ba, &p_ba);
+    write(&mut phi, v, f, &a_dt);
+    write(&mut phi, v, ba, &v_ba);
+    write(&mut phi, v, bg, &v_bg);
+    write(&mut phi, f, bg, &phi_bg);
+    write_diagonal(&mut phi, ba, &diag_a);
+    write_diagonal(&mut phi, bg, &diag_g);
+
+    let mut q = SMatrix::<T, N, N>::zeros();
+    if second {
+        // Φ Q_c Φᵀ over the block columns v, φ, b_a, b_g (module documentation).
+        let dt2 = dt * dt;
+        let p_phi_q = p_phi * k.q_phi; // Φ_pφ Q_φ
+        let v_phi_q = a_dt * k.q_phi; // Φ_vφ Q_φ
+        let p_ba_q = scale_columns(&p_ba, &k.q_a); // Φ_p,ba q_a
+        let v_ba_q = scale_columns(&v_ba, &k.q_a);
+        let v_bg_q = scale_columns(&v_bg, &k.q_g);
+        let phi_bg_q = scale_columns(&phi_bg, &k.q_g);
+        let pp = k.q_v * dt2 + p_phi_q * p_phi.transpose() + p_ba_q * p_ba.transpose();
+        let pv = k.q_v * dt + p_phi_q * a_dt.transpose() + p_ba_q * v_ba.transpose();
+        let vv = k.q_v + v_phi_q * a_dt.transpose() + v_ba_q * v_ba.transpose() + v_bg_q * v_bg.transpose();
+        let vf = v_phi_q + v_bg_q * phi_bg.transpose();
+        let ff = k.q_phi + weighted_gram(&phi_bg, &k.q_g);
+        // ½(Φ Q_c Φᵀ + Q_c)Δt: the Q_c terms are Q_v (v,v), Q_φ (φ,φ), the bias PSDs.
+        let s = half * dt;
+        write(&mut q, p, p, &(pp * s));
+        write(&mut q, p, v, &(pv * s));
+        write(&mut q, v, p, &(pv.transpose() * s));
+        write(&mut q, p, f, &(p_phi_q * s));
+        write(&mut q, f, p, &(p_phi_q.transpose() * s));
+        let p_ba_d = scale_columns(&p_ba_q, &diag_a) * s;
+        write(&mut q, p, ba, &p_ba_d);
+        write(&mut q, ba, p, &p_ba_d.transpose());
+        write(&mut q, v, v, &((vv + k.q_v) * s));
+        write(&mut q, v, f, &(vf * s));
+        write(&mut q, f, v, &(vf.transpose() * s));
+        let v_ba_d = scale_columns(&v_ba_q, &diag_a) * s;
+        write(&mut q, v, ba, &v_ba_d);
+        write(&mut q, ba, v, &v_ba_d.transpose());
+        let v_bg_d = scale_columns(&v_bg_q, &diag_g) * s;
+        write(&mut q, v, bg, &v_bg_d);
+        write(&mut q, bg, v, &v_bg_d.transpose());
+        write(&mut q, f, f, &((ff + k.q_phi) * s));
+        let f_bg_d = scale_columns(&phi_bg_q, &diag_g) * s;
+        write(&mut q, f, bg, &f_bg_d);
+        write(&mut q, bg, f, &f_bg_d.transpose());
+        let qa = (diag_a.component_mul(&k.q_a).component_mul(&diag_a) + k.q_a) * s;
+        let qg = (diag_g.component_mul(&k.q_g).component_mul(&diag_g) + k.q_g) * s;
+        write_diagonal(&mut q, ba, &qa);
+        write_diagonal(&mut q, bg, &qg);
+        // Exactly symmetric: the diagonal blocks from their own symmetric parts.
+        for r in [p, v, f] {
+            let blk = q.fixed_view::<3, 3>(r, r).into_owned();
+            write(&mut q, r, r, &((blk + blk.transpose()) * half));
+        }
+    } else {
+        write(&mut q, v, v, &(k.q_v * dt));
+        write(&mut q, f, f, &(k.q_phi * dt));
+        write_diagonal(&mut q, ba, &(k.q_a * dt));
+        write_diagonal(&mut q, bg, &(k.q_g * dt));
+        for r in [v, f] {
+            let blk = q.fixed_view::<3, 3>(r, r).into_owned();
+            write(&mut q, r, r, &((blk + blk.transpose()) * half));
+        }
+    }
+    Ok((phi, q))
+}
+
+/// The dense column ranges of each 3-block row of the low-cost pattern (module
+/// documentation), besides the diagonal and the δp–δv diagonal.
+const fn row_support(block_row: usize) -> (usize, usize) {
+    match block_row {
+        0 | 1 => (6, 15),
+        2 => (12, 15),
+        _ => (0, 0),
+    }
+}
+
+/// What the low-cost pattern requires of entry (r, c): 0 nothing, 1 exactly zero,
+/// 2 exactly one.
+const fn requirement(r: usize, c: usize) -> u8 {
+    let (br, bc) = (r / 3, c / 3);
+    if r == c {
+        return if br < 3 { 2 } else { 0 };
+    }
+    if br == 0 && bc == 1 {
+        return if r + 3 == c { 0 } else { 1 };
+    }
+    let (a, b) = row_support(br);
+    if c >= a && c < b {
+        0
+    } else {
+        1
+    }
+}
+
+/// The pattern, column-major: the weight (1 where the entry is prescribed) and the
+/// prescribed value per entry.
+const WEIGHT: [f64; N * N] = pattern(false);
+const TARGET: [f64; N * N] = pattern(true);
+
+const fn pattern(target: bool) -> [f64; N * N] {
+    let mut out = [0.0; N * N];
+    let mut i = 0;
+    while i < N * N {
+        out[i] = match (requirement(i % N, i / N), target) {
+            (1, false) | (2, false) | (2, true) => 1.0,
+            _ => 0.0,
+        };
+        i += 1;
+    }
+    out
+}
+
+/// Whether `phi` has the low-cost pattern (module documentation): every entry outside
+/// it is exactly zero and the identity blocks' diagonals exactly one. NaN fails.
+fn has_low_cost_pattern<T: RealField + Copy>(phi: &SMatrix<T, N, N>) -> bool {
+    // Σ w |Φ_rc − t_rc| without an early exit, one accumulator per row so that the
+    // additions of a column are independent and the loop vectorises.
+    let mut acc = [T::zero(); N];
+    let weight: [T; N * N] = WEIGHT.map(nalgebra::convert);
+    let target: [T; N * N] = TARGET.map(nalgebra::convert);
+    for (c, column) in phi.data.0.iter().enumerate() {
+        for r in 0..N {
+            let i = c * N + r;
+            acc[r] += weight[i] * (column[r] - target[i]).abs();
+        }
+    }
+    acc.iter().fold(T::zero(), |sum, &s| sum + s) == T::zero()
+}
+
+/// `Φ P Φᵀ + Q_d` for the 15-state low-cost Φ (module documentation): the
+/// block-sparse kernel when Φ has the low-cost pattern, else
+/// [`structured_covariance_step`]. Equal to
+/// [`dense_covariance_step`](super::dense_covariance_step) to rounding for any Φ and
+/// symmetric P, and exactly symmetric when Q_d is.
+pub fn low_cost_covariance_step<T: RealField + Copy>(
+    p: &SMatrix<T, N, N>,
+    phi: &SMatrix<T, N, N>,
+    q_d: &SMatrix<T, N, N>,
+) -> SMatrix<T, N, N> {
+    if has_low_cost_pattern(phi) {
+        low_cost_kernel(p, phi, q_d)
+    } else {
+        structured_covariance_step(p, phi, q_d)
+    }
+}
+
+/// Columns as arrays: column c of a 15×15 matrix is `m[c]`.
+type Columns<T> = [[T; N]; N];
+
+/// `dst[c][0..R] = Σ_k Φ[c, k] src[k][0..R]` for every column c in `cols`: the first R
+/// rows of columns of `src Φᵀ` from the non-zero entries of row c of the low-cost Φ
+/// (module documentation). R is a constant so that the combination of R-vectors
+/// unrolls and vectorises, and the accumulator stays in registers.
+#[inline(always)]
+fn column_combos<T: RealField + Copy, const R: usize>(
+    phi: &Columns<T>,
+    src: &Columns<T>,
+    dst: &mut Columns<T>,
+    cols: core::ops::Range<usize>,
+) {
+    for c in cols {
+        let bc = c / 3;
+        let mut acc = [T::zero(); R];
+        let d = phi[c][c];
+        for r in 0..R {
+            acc[r] = d * src[c][r];
+        }
+        if bc == 0 {
+            // The δp–δv diagonal entry Φ[c, c + 3].
+            let e = phi[c + 3][c];
+            for r in 0..R {
+                acc[r] += e * src[c + 3][r];
+            }
+        }
+        let (a, b) = row_support(bc);
+        for k in a..b {
+            let e = phi[k][c];
+            for r in 0..R {
+                acc[r] += e * src[k][r];
+            }
+        }
+        dst[c][..R].copy_from_slice(&acc);
+    }
+}
+
+/// The kernel (module documentation): Z = P Φᵀ, X = Zᵀ, upper triangle of X Φᵀ,
+/// mirrored, plus Q_d.
+fn low_cost_kernel<T: RealField + Copy>(
+    p: &SMatrix<T, N, N>,
+    phi: &SMatrix<T, N, N>,
+    q_d: &SMatrix<T, N, N>,
+) -> SMatrix<T, N, N> {
+    let phi = &phi.data.0;
+    let mut z = [[T::zero(); N]; N];
+    column_combos::<T, N>(phi, &p.data.0, &mut z, 0..N);
+    // X = Zᵀ.
+    let mut x = [[T::zero(); N]; N];
+    for (c, col) in z.iter().enumerate() {
+        for (r, v) in col.iter().enumerate() {
+            x[r][c] = *v;
+        }
+    }
+    // Upper triangle of Y = X Φᵀ: a column in block j needs rows 0..3(j+1).
+    let mut y = [[T::zero(); N]; N];
+    column_combos::<T, 3>(phi, &x, &mut y, 0..3);
+    column_combos::<T, 6>(phi, &x, &mut y, 3..6);
+    column_combos::<T, 9>(phi, &x, &mut y, 6..9);
+    column_combos::<T, N>(phi, &x, &mut y, 9..N);
+    let mut out = *q_d;
+    let o = &mut out.data.0;
+    for c in 0..N {
+        for r in 0..c {
+            let v = y[c][r];
+            o[c][r] += v;
+            o[r][c] += v;
+        }
+        o[c][c] += y[c][c];
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error_model::{BiasModel, PhiAngleModel};
+    use crate::strapdown::{ImuInterval, ImuRates};
+    use crate::{GeodeticPosition, InsState};
+    use nalgebra::UnitQuaternion;
+
+    /// Every discretisation of the low-cost model has the pattern, so the engines run
+    /// the kernel (not the fallback); the identity does too, a full Φ does not.
+    #[test]
+    fn low_cost_transitions_have_the_pattern() {
+        let noise = ImuNoise::isotropic(
+            1e-3,
+            1e-2,
+            BiasModel::GaussMarkov {
+                sigma: Vector3::repeat(1e-3),
+                tau: Vector3::new(100.0, 50.0, 300.0),
+            },
+            BiasModel::RandomWalk {
+                density: Vector3::repeat(1e-4),
+            },
+        );
+        let x = InsState::new(
+            GeodeticPosition::new(0.9, 0.1, 50.0),
+            Vector3::new(1.0, 0.5, 0.2),
+            UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3),
+        );
+        let u = ImuInterval::new(
+            ImuRates::new(Vector3::new(0.1, 0.6, 0.0), Vector3::new(0.5, 0.2, -9.8)),
+            ImuRates::new(Vector3::new(0.2, 0.5, 0.1), Vector3::new(0.4, 0.3, -9.7)),
+        );
+        let m = PhiAngleModel::low_cost(noise).unwrap();
+        for method in [
+            Discretisation::FirstOrder,
+            Discretisation::SecondOrder,
+            Discretisation::VanLoan,
+        ] {
+            for dt in [1e-3, 0.01, 1.0] {
+                let (phi, _) = m.with_discretisation(method).discrete(&x, &u, dt).unwrap();
+                assert!(has_low_cost_pattern(&phi), "{method:?} Δt {dt}");
+            }
+        }
+        assert!(has_low_cost_pattern(&SMatrix::<f64, N, N>::identity()));
+        let full = PhiAngleModel::full(crate::GravityModel::Wgs84, noise).unwrap();
+        let (phi, _) = full.discrete(&x, &u, 0.01).unwrap();
+        assert!(!has_low_cost_pattern(&phi));
+        let mut nan = SMatrix::<f64, N, N>::identity();
+        nan[(3, 3)] = f64::NAN;
+        assert!(!has_low_cost_pattern(&nan));
+        // Each prescribed entry is checked: disturbing any one leaves the pattern.
+        for i in 0..N * N {
+            if WEIGHT[i] == 1.0 {
+                let mut phi = SMatrix::<f64, N, N>::identity();
+                phi.as_mut_slice()[i] += 0.5;
+                assert!(!has_low_cost_pattern(&phi), "entry {i}");
+            }
+        }
+    }
+}
