@@ -122,6 +122,14 @@ fn main() {
     add(
         &mut kernels,
         &run,
+        "phi_qd/discretise (what the engine calls)",
+        Box::new(|| {
+            black_box(model.discretise(black_box(&x), black_box(&imu), 0.01).ok());
+        }),
+    );
+    add(
+        &mut kernels,
+        &run,
         "phi_qd/block",
         Box::new(|| {
             black_box(model.discrete(black_box(&x), black_box(&imu), 0.01).ok());

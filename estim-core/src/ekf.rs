@@ -21,10 +21,13 @@
 //!
 //! **Structure.** With H declared a selection or a column block
 //! ([`Structure`](crate::Structure)), `H P`, `P Hᵀ` and `H δ` become row/column
-//! selections (O(N·M)) and the Joseph form is evaluated as `A = P − K (H P)`,
-//! `P⁺ = A − (A Hᵀ) Kᵀ + K R Kᵀ` — the same product, associated so that no N×N×N
-//! product remains (O(N²·M) instead of O(N³)). The dense path uses the same
-//! association, so structured and dense updates agree to rounding.
+//! selections (O(N·M)). The Joseph form is evaluated as `A = P − K (H P)`,
+//! `P⁺ = A − (A Hᵀ − K R) Kᵀ` (= `A − (A Hᵀ) Kᵀ + K R Kᵀ`, exact for any gain; A Hᵀ
+//! formed from A, which keeps the Joseph form's accuracy when R ≪ H P Hᵀ), two rank-M
+//! column updates so that no N×N×N product remains (O(N²·M) instead of O(N³)); the
+//! standard form is the first update alone. `K = (S⁻¹ H P)ᵀ` by Cholesky solves. The
+//! dense path uses the same association, so structured and dense
+//! updates agree to rounding.
 use nalgebra::allocator::Allocator;
 use nalgebra::{Const, DefaultAllocator, Dim, OMatrix, RealField, SMatrix, SVector};
 
@@ -34,7 +37,7 @@ use crate::estimator::{
     check_dt, check_noise, inject, Belief, DynUpdateOutcome, Estimator, Outcome, UpdateOutcome,
 };
 use crate::gate::Gate;
-use crate::linalg::{all_finite, symmetrize};
+use crate::linalg::{all_finite, low_rank_update, symmetrize};
 use crate::manifold::Manifold;
 use crate::model::{MeasurementModel, ProcessModel};
 use crate::observer::{Observer, PredictRecord, UpdateRecord};
@@ -223,13 +226,14 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         let (Some(outcome), Some((k, op, r, hp))) = (outcome, last) else {
             return Err(FilterError::Config("max_iterations must be at least 1".into()));
         };
-        // A = (I − K H) P = P − K (H P)
-        let a: SMatrix<T, N, N> = p - &k * hp;
+        // A = (I − K H) P = P − K (H P), a rank-M column update of P.
+        let a = low_rank_update(&p, &k, &hp);
         let p_post = match self.config.covariance_form {
-            // A (I − K H)ᵀ + K R Kᵀ = A − (A Hᵀ) Kᵀ + K R Kᵀ
+            // A (I − K H)ᵀ + K R Kᵀ = A − W Kᵀ, W = A Hᵀ − K R: A Hᵀ is formed from A
+            // (not as P Hᵀ − K H P Hᵀ, a difference of large terms when R ≪ H P Hᵀ).
             CovarianceForm::Joseph => {
-                let kr = &k * r;
-                a - op.mul_ht::<Const<N>>(&a) * k.transpose() + kr * k.transpose()
+                let w = op.mul_ht::<Const<N>>(&a) - &k * r;
+                low_rank_update(&a, &w, &k.transpose())
             }
             CovarianceForm::Standard => a,
         };

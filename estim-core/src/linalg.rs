@@ -1,7 +1,8 @@
 //! Small dense linear-algebra helpers shared by the engines: symmetrisation,
 //! covariance validation and Cholesky solves, all on static matrices (no heap).
 
-use nalgebra::{Cholesky, Const, RealField, SMatrix};
+use nalgebra::allocator::Allocator;
+use nalgebra::{Cholesky, Const, DefaultAllocator, Dim, OMatrix, RealField, SMatrix};
 
 use crate::error::FilterError;
 
@@ -140,6 +141,34 @@ pub fn psd_cholesky_factor<T: RealField + Copy, const N: usize>(
         }
     }
     Ok(l)
+}
+
+/// `P − K B` for an N×N P, an N×M K and an M×N B, as column updates
+/// (`out[:, c] −= Σ_m K[:, m] B[m, c]`, each a contiguous N-vector, so the loop
+/// vectorises), without forming the N×N product first: the engines' covariance update
+/// `(I − K H) P = P − K (H P)` and the Joseph correction `A − W Kᵀ` (B = Kᵀ).
+pub fn low_rank_update<T, D, const N: usize>(
+    p: &SMatrix<T, N, N>,
+    k: &OMatrix<T, Const<N>, D>,
+    b: &OMatrix<T, D, Const<N>>,
+) -> SMatrix<T, N, N>
+where
+    T: RealField + Copy,
+    D: Dim,
+    DefaultAllocator: Allocator<Const<N>, D> + Allocator<D, Const<N>>,
+{
+    let mut out = *p;
+    let m = b.nrows();
+    let ks = k.as_slice();
+    for (c, col) in out.as_mut_slice().chunks_exact_mut(N.max(1)).enumerate() {
+        for j in 0..m {
+            let bj = b[(j, c)];
+            for (o, &kv) in col.iter_mut().zip(&ks[j * N..(j + 1) * N]) {
+                *o -= kv * bj;
+            }
+        }
+    }
+    out
 }
 
 #[cfg(test)]

@@ -80,7 +80,19 @@ fn skew<T: RealField + Copy>(v: &Vector3<T>) -> Matrix3<T> {
 /// `C diag(s) Cᵀ` for a rotation C.
 fn rotate_diagonal<T: RealField + Copy>(c: &Matrix3<T>, s: &Vector3<T>) -> Matrix3<T> {
     let cs = Matrix3::from_fn(|i, j| c[(i, j)] * s[j]);
-    cs * c.transpose()
+    mmt(&cs, c)
+}
+
+/// `A B`, written out (3×3).
+#[inline(always)]
+fn mm<T: RealField + Copy>(a: &Matrix3<T>, b: &Matrix3<T>) -> Matrix3<T> {
+    Matrix3::from_fn(|i, j| a[(i, 0)] * b[(0, j)] + a[(i, 1)] * b[(1, j)] + a[(i, 2)] * b[(2, j)])
+}
+
+/// `A Bᵀ`, written out (3×3).
+#[inline(always)]
+fn mmt<T: RealField + Copy>(a: &Matrix3<T>, b: &Matrix3<T>) -> Matrix3<T> {
+    Matrix3::from_fn(|i, j| a[(i, 0)] * b[(j, 0)] + a[(i, 1)] * b[(j, 1)] + a[(i, 2)] * b[(j, 2)])
 }
 
 /// `M diag(d)`.
@@ -90,7 +102,7 @@ fn scale_columns<T: RealField + Copy>(m: &Matrix3<T>, d: &Vector3<T>) -> Matrix3
 
 /// `M diag(d) Mᵀ`, i.e. `Σ_j d_j m_j m_jᵀ` over the columns of M.
 fn weighted_gram<T: RealField + Copy>(m: &Matrix3<T>, d: &Vector3<T>) -> Matrix3<T> {
-    scale_columns(m, d) * m.transpose()
+    mmt(&scale_columns(m, d), m)
 }
 
 fn write<T: RealField + Copy>(out: &mut SMatrix<T, N, N>, r: usize, c: usize, block: &Matrix3<T>) {
@@ -107,26 +119,32 @@ fn write_diagonal<T: RealField + Copy>(out: &mut SMatrix<T, N, N>, r: usize, d: 
 /// [`Discretisation::SecondOrder`] (module documentation); `None` for Van Loan (the
 /// caller then takes the dense exponential). Validates like
 /// [`discretise`](super::discretise): `dt` positive and finite, the blocks finite.
-#[allow(clippy::type_complexity)]
-pub(crate) fn low_cost_discrete<T: RealField + Copy>(
+/// Φ and Q_d are written into `phi` and `q` (every entry), so that a caller can build
+/// them in place (they are 1.8 kB each in f64). Returns `Ok(false)`, writing nothing,
+/// for Van Loan.
+pub(crate) fn low_cost_discrete_into<T: RealField + Copy>(
     method: Discretisation,
     lin: &Linearisation<T>,
     noise: &ImuNoise<T>,
-) -> Option<Result<(SMatrix<T, N, N>, SMatrix<T, N, N>), ErrorModelError>> {
+    phi: &mut SMatrix<T, N, N>,
+    q: &mut SMatrix<T, N, N>,
+) -> Result<bool, ErrorModelError> {
     let second = match method {
         Discretisation::FirstOrder => false,
         Discretisation::SecondOrder => true,
-        Discretisation::VanLoan => return None,
+        Discretisation::VanLoan => return Ok(false),
     };
-    Some(discrete(second, lin, noise))
+    discrete(second, lin, noise, phi, q)?;
+    Ok(true)
 }
 
-#[allow(clippy::type_complexity)]
 fn discrete<T: RealField + Copy>(
     second: bool,
     lin: &Linearisation<T>,
     noise: &ImuNoise<T>,
-) -> Result<(SMatrix<T, N, N>, SMatrix<T, N, N>), ErrorModelError> {
+    phi: &mut SMatrix<T, N, N>,
+    q: &mut SMatrix<T, N, N>,
+) -> Result<(), ErrorModelError> {
     noise.validate()?;
     let dt = lin.dt;
     if !(dt > T::zero() && dt.is_finite()) {
@@ -167,7 +185,7 @@ fn discrete<T: RealField + Copy>(
             a_dt * h2,
             b_dt * h2,
             b_dt + scale_columns(&b_dt, &da_dt) * half,
-            a_dt * b_dt * half,
+            mm(&a_dt, &b_dt) * half,
             b_dt + scale_columns(&b_dt, &dg_dt) * half,
             one + da_dt + da_dt.component_mul(&da_dt) * half,
             one + dg_dt + dg_dt.component_mul(&dg_dt) * half,
@@ -176,77 +194,81 @@ fn discrete<T: RealField + Copy>(
         let z = Matrix3::zeros();
         (z, z, b_dt, z, b_dt, one + da_dt, one + dg_dt)
     };
-    let mut phi = SMatrix::<T, N, N>::identity();
+    // Slice fills (nalgebra's element iterators are much slower for 225 entries).
+    phi.as_mut_slice().fill(T::zero());
+    for i in 0..N {
+        phi[(i, i)] = T::one();
+    }
     for i in 0..3 {
         phi[(p + i, v + i)] = dt;
     }
-    write(&mut phi, p, f, &p_phi);
-    write(&mut phi, p, ba, &p_ba);
-    write(&mut phi, v, f, &a_dt);
-    write(&mut phi, v, ba, &v_ba);
-    write(&mut phi, v, bg, &v_bg);
-    write(&mut phi, f, bg, &phi_bg);
-    write_diagonal(&mut phi, ba, &diag_a);
-    write_diagonal(&mut phi, bg, &diag_g);
+    write(phi, p, f, &p_phi);
+    write(phi, p, ba, &p_ba);
+    write(phi, v, f, &a_dt);
+    write(phi, v, ba, &v_ba);
+    write(phi, v, bg, &v_bg);
+    write(phi, f, bg, &phi_bg);
+    write_diagonal(phi, ba, &diag_a);
+    write_diagonal(phi, bg, &diag_g);
 
-    let mut q = SMatrix::<T, N, N>::zeros();
+    q.as_mut_slice().fill(T::zero());
     if second {
         // Φ Q_c Φᵀ over the block columns v, φ, b_a, b_g (module documentation).
         let dt2 = dt * dt;
-        let p_phi_q = p_phi * k.q_phi; // Φ_pφ Q_φ
-        let v_phi_q = a_dt * k.q_phi; // Φ_vφ Q_φ
+        let p_phi_q = mm(&p_phi, &k.q_phi); // Φ_pφ Q_φ
+        let v_phi_q = mm(&a_dt, &k.q_phi); // Φ_vφ Q_φ
         let p_ba_q = scale_columns(&p_ba, &k.q_a); // Φ_p,ba q_a
         let v_ba_q = scale_columns(&v_ba, &k.q_a);
         let v_bg_q = scale_columns(&v_bg, &k.q_g);
         let phi_bg_q = scale_columns(&phi_bg, &k.q_g);
-        let pp = k.q_v * dt2 + p_phi_q * p_phi.transpose() + p_ba_q * p_ba.transpose();
-        let pv = k.q_v * dt + p_phi_q * a_dt.transpose() + p_ba_q * v_ba.transpose();
-        let vv = k.q_v + v_phi_q * a_dt.transpose() + v_ba_q * v_ba.transpose() + v_bg_q * v_bg.transpose();
-        let vf = v_phi_q + v_bg_q * phi_bg.transpose();
+        let pp = k.q_v * dt2 + mmt(&p_phi_q, &p_phi) + mmt(&p_ba_q, &p_ba);
+        let pv = k.q_v * dt + mmt(&p_phi_q, &a_dt) + mmt(&p_ba_q, &v_ba);
+        let vv = k.q_v + mmt(&v_phi_q, &a_dt) + mmt(&v_ba_q, &v_ba) + mmt(&v_bg_q, &v_bg);
+        let vf = v_phi_q + mmt(&v_bg_q, &phi_bg);
         let ff = k.q_phi + weighted_gram(&phi_bg, &k.q_g);
         // ½(Φ Q_c Φᵀ + Q_c)Δt: the Q_c terms are Q_v (v,v), Q_φ (φ,φ), the bias PSDs.
         let s = half * dt;
-        write(&mut q, p, p, &(pp * s));
-        write(&mut q, p, v, &(pv * s));
-        write(&mut q, v, p, &(pv.transpose() * s));
-        write(&mut q, p, f, &(p_phi_q * s));
-        write(&mut q, f, p, &(p_phi_q.transpose() * s));
+        write(q, p, p, &(pp * s));
+        write(q, p, v, &(pv * s));
+        write(q, v, p, &(pv.transpose() * s));
+        write(q, p, f, &(p_phi_q * s));
+        write(q, f, p, &(p_phi_q.transpose() * s));
         let p_ba_d = scale_columns(&p_ba_q, &diag_a) * s;
-        write(&mut q, p, ba, &p_ba_d);
-        write(&mut q, ba, p, &p_ba_d.transpose());
-        write(&mut q, v, v, &((vv + k.q_v) * s));
-        write(&mut q, v, f, &(vf * s));
-        write(&mut q, f, v, &(vf.transpose() * s));
+        write(q, p, ba, &p_ba_d);
+        write(q, ba, p, &p_ba_d.transpose());
+        write(q, v, v, &((vv + k.q_v) * s));
+        write(q, v, f, &(vf * s));
+        write(q, f, v, &(vf.transpose() * s));
         let v_ba_d = scale_columns(&v_ba_q, &diag_a) * s;
-        write(&mut q, v, ba, &v_ba_d);
-        write(&mut q, ba, v, &v_ba_d.transpose());
+        write(q, v, ba, &v_ba_d);
+        write(q, ba, v, &v_ba_d.transpose());
         let v_bg_d = scale_columns(&v_bg_q, &diag_g) * s;
-        write(&mut q, v, bg, &v_bg_d);
-        write(&mut q, bg, v, &v_bg_d.transpose());
-        write(&mut q, f, f, &((ff + k.q_phi) * s));
+        write(q, v, bg, &v_bg_d);
+        write(q, bg, v, &v_bg_d.transpose());
+        write(q, f, f, &((ff + k.q_phi) * s));
         let f_bg_d = scale_columns(&phi_bg_q, &diag_g) * s;
-        write(&mut q, f, bg, &f_bg_d);
-        write(&mut q, bg, f, &f_bg_d.transpose());
+        write(q, f, bg, &f_bg_d);
+        write(q, bg, f, &f_bg_d.transpose());
         let qa = (diag_a.component_mul(&k.q_a).component_mul(&diag_a) + k.q_a) * s;
         let qg = (diag_g.component_mul(&k.q_g).component_mul(&diag_g) + k.q_g) * s;
-        write_diagonal(&mut q, ba, &qa);
-        write_diagonal(&mut q, bg, &qg);
+        write_diagonal(q, ba, &qa);
+        write_diagonal(q, bg, &qg);
         // Exactly symmetric: the diagonal blocks from their own symmetric parts.
         for r in [p, v, f] {
             let blk = q.fixed_view::<3, 3>(r, r).into_owned();
-            write(&mut q, r, r, &((blk + blk.transpose()) * half));
+            write(q, r, r, &((blk + blk.transpose()) * half));
         }
     } else {
-        write(&mut q, v, v, &(k.q_v * dt));
-        write(&mut q, f, f, &(k.q_phi * dt));
-        write_diagonal(&mut q, ba, &(k.q_a * dt));
-        write_diagonal(&mut q, bg, &(k.q_g * dt));
+        write(q, v, v, &(k.q_v * dt));
+        write(q, f, f, &(k.q_phi * dt));
+        write_diagonal(q, ba, &(k.q_a * dt));
+        write_diagonal(q, bg, &(k.q_g * dt));
         for r in [v, f] {
             let blk = q.fixed_view::<3, 3>(r, r).into_owned();
-            write(&mut q, r, r, &((blk + blk.transpose()) * half));
+            write(q, r, r, &((blk + blk.transpose()) * half));
         }
     }
-    Ok((phi, q))
+    Ok(())
 }
 
 /// The dense column ranges of each 3-block row of the low-cost pattern (module

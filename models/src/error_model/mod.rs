@@ -513,14 +513,30 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> PhiAngleModel<T, U> {
         imu: &U,
         dt: T,
     ) -> Result<(SMatrix<T, 15, 15>, SMatrix<T, 15, 15>), ErrorModelError> {
+        let mut phi = SMatrix::<T, 15, 15>::zeros();
+        let mut q_d = SMatrix::<T, 15, 15>::zeros();
+        self.discrete_into(x, imu, dt, &mut phi, &mut q_d)?;
+        Ok((phi, q_d))
+    }
+
+    /// [`discrete`](Self::discrete) written into `phi` and `q_d` (every entry).
+    fn discrete_into(
+        &self,
+        x: &InsState<T>,
+        imu: &U,
+        dt: T,
+        phi: &mut SMatrix<T, 15, 15>,
+        q_d: &mut SMatrix<T, 15, 15>,
+    ) -> Result<(), ErrorModelError> {
         if self.terms == ErrorModelTerms::LowCost {
             let lin = self.linearise(x, imu, dt)?;
-            if let Some(fast) = low_cost::low_cost_discrete(self.discretisation, &lin, &self.noise) {
-                return fast;
+            if low_cost::low_cost_discrete_into(self.discretisation, &lin, &self.noise, phi, q_d)? {
+                return Ok(());
             }
         }
         let (f, q_c) = self.continuous(x, imu, dt)?;
-        discretise::<T, 15, 30>(self.discretisation, &f, &q_c, dt)
+        (*phi, *q_d) = discretise::<T, 15, 30>(self.discretisation, &f, &q_c, dt)?;
+        Ok(())
     }
 }
 
@@ -539,13 +555,22 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> ProcessModel<T, 15> for PhiAngle
     /// covariance step: [`low_cost_covariance_step`] for the low-cost terms,
     /// [`structured_covariance_step`] otherwise.
     fn discretise(&self, x: &InsState<T>, u: &U, dt: T) -> Result<Discrete<T, 15>, ModelError> {
-        let (phi, q_d) = self.discrete(x, u, dt)?;
-        Ok(match self.terms {
-            ErrorModelTerms::LowCost => {
-                Discrete::analytic(phi, q_d).with_covariance_step(low_cost_covariance_step::<T>)
-            }
-            ErrorModelTerms::Full => structured_discrete((phi, q_d)),
-        })
+        // Built in place: Φ and Q_d are written straight into the returned step.
+        let mut step = Discrete::analytic(SMatrix::zeros(), SMatrix::zeros());
+        let Discrete {
+            transition: Some(phi),
+            noise,
+            ..
+        } = &mut step
+        else {
+            return Err(ModelError::Domain("unreachable: the step holds Φ".into()));
+        };
+        self.discrete_into(x, u, dt, phi, noise)?;
+        step.covariance_step = Some(match self.terms {
+            ErrorModelTerms::LowCost => low_cost_covariance_step::<T>,
+            ErrorModelTerms::Full => structured_covariance_step::<T, 15>,
+        });
+        Ok(step)
     }
 }
 
