@@ -147,6 +147,7 @@
 mod covariance;
 mod discretise;
 mod dynamics;
+mod low_cost;
 
 use core::marker::PhantomData;
 
@@ -166,6 +167,7 @@ pub use covariance::{
 };
 pub use discretise::discretise;
 pub use dynamics::{normal_gravity_gradient, CoreBlocks, CoreLayout, Linearisation};
+pub use low_cost::low_cost_covariance_step;
 
 /// Which terms of the phi-angle error model are kept.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -497,7 +499,13 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> PhiAngleModel<T, U> {
         Ok((f, q_c))
     }
 
-    /// Φ and Q_d of a step, from one linearisation (and one exponential).
+    /// Φ and Q_d of a step, from one linearisation (and, with Van Loan, one
+    /// exponential).
+    ///
+    /// The low-cost terms with the first- or second-order discretisation take the
+    /// block-wise closed form (equal to [`discretise`] of [`continuous`](Self::continuous)
+    /// to rounding; the fast path's module documentation, `low_cost.rs`); everything
+    /// else is `discretise(continuous(…))`.
     #[allow(clippy::type_complexity)]
     pub fn discrete(
         &self,
@@ -505,8 +513,30 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> PhiAngleModel<T, U> {
         imu: &U,
         dt: T,
     ) -> Result<(SMatrix<T, 15, 15>, SMatrix<T, 15, 15>), ErrorModelError> {
+        let mut phi = SMatrix::<T, 15, 15>::zeros();
+        let mut q_d = SMatrix::<T, 15, 15>::zeros();
+        self.discrete_into(x, imu, dt, &mut phi, &mut q_d)?;
+        Ok((phi, q_d))
+    }
+
+    /// [`discrete`](Self::discrete) written into `phi` and `q_d` (every entry).
+    fn discrete_into(
+        &self,
+        x: &InsState<T>,
+        imu: &U,
+        dt: T,
+        phi: &mut SMatrix<T, 15, 15>,
+        q_d: &mut SMatrix<T, 15, 15>,
+    ) -> Result<(), ErrorModelError> {
+        if self.terms == ErrorModelTerms::LowCost {
+            let lin = self.linearise(x, imu, dt)?;
+            if low_cost::low_cost_discrete_into(self.discretisation, &lin, &self.noise, phi, q_d)? {
+                return Ok(());
+            }
+        }
         let (f, q_c) = self.continuous(x, imu, dt)?;
-        discretise::<T, 15, 30>(self.discretisation, &f, &q_c, dt)
+        (*phi, *q_d) = discretise::<T, 15, 30>(self.discretisation, &f, &q_c, dt)?;
+        Ok(())
     }
 }
 
@@ -522,9 +552,25 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> ProcessModel<T, 15> for PhiAngle
     }
 
     /// Φ and Q_d from one linearisation ([`Self::discrete`]), with the structured
-    /// covariance step.
+    /// covariance step: [`low_cost_covariance_step`] for the low-cost terms,
+    /// [`structured_covariance_step`] otherwise.
     fn discretise(&self, x: &InsState<T>, u: &U, dt: T) -> Result<Discrete<T, 15>, ModelError> {
-        Ok(structured_discrete(self.discrete(x, u, dt)?))
+        // Built in place: Φ and Q_d are written straight into the returned step.
+        let mut step = Discrete::analytic(SMatrix::zeros(), SMatrix::zeros());
+        let Discrete {
+            transition: Some(phi),
+            noise,
+            ..
+        } = &mut step
+        else {
+            return Err(ModelError::Domain("unreachable: the step holds Φ".into()));
+        };
+        self.discrete_into(x, u, dt, phi, noise)?;
+        step.covariance_step = Some(match self.terms {
+            ErrorModelTerms::LowCost => low_cost_covariance_step::<T>,
+            ErrorModelTerms::Full => structured_covariance_step::<T, 15>,
+        });
+        Ok(step)
     }
 }
 
