@@ -9,7 +9,7 @@
 //!   of R (a stacked observability matrix).
 //!
 //! Each library works on its own matrix type (no conversion in the timing), one thread.
-//! Run: `cargo bench --bench backend` (or `-- --quick`); on a shared machine
+//! Run: `cargo bench --features faer --bench backend` (or `-- --quick`); on a shared machine
 //! `ESTIM_BENCH_CLOCK=thread` times thread CPU time (`benches/support`).
 
 mod support;
@@ -27,8 +27,11 @@ use support::Clock;
 
 const SIZES: [usize; 5] = [15, 30, 60, 120, 240];
 
+/// A full-rank deterministic matrix in [−1, 1].
 fn matrix(r: usize, c: usize, seed: f64) -> DMatrix<f64> {
-    DMatrix::from_fn(r, c, |i, j| ((i * c + j) as f64 * 0.737 + seed).sin())
+    DMatrix::from_fn(r, c, |i, j| {
+        ((i as f64 * 12.9898 + j as f64 * 78.233 + seed).sin() * 43758.5453).fract()
+    })
 }
 
 fn benches(c: &mut Criterion<Clock>) {

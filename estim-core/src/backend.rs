@@ -170,8 +170,12 @@ pub fn right_singular_system(o: &DMatrix<f64>) -> Option<(DVector<f64>, DMatrix<
 mod tests {
     use super::*;
 
+    /// A full-rank deterministic matrix (`sin(k·a + b)` over the linear index would be
+    /// rank 2).
     fn test_matrix(r: usize, c: usize, seed: f64) -> DMatrix<f64> {
-        DMatrix::from_fn(r, c, |i, j| ((i * c + j) as f64 * 0.7 + seed).sin())
+        DMatrix::from_fn(r, c, |i, j| {
+            ((i as f64 * 12.9898 + j as f64 * 78.233 + seed).sin() * 43758.5453).fract()
+        })
     }
 
     /// Both libraries compute the same things (to rounding).

@@ -34,6 +34,7 @@
 #![warn(missing_docs)]
 
 pub mod any;
+#[cfg(feature = "faer")]
 pub mod backend;
 pub mod consistency;
 pub mod dynamic;
