@@ -1060,6 +1060,15 @@ where
     /// changed); [`NavigatorError::Predict`] if the engine fails on the decided sample.
     /// Update failures are not errors but [`NavEvent::Failed`] events of the epoch.
     pub fn push(&mut self, sample: &I::Sample) -> Result<Option<Epoch<E::State, N>>, NavigatorError> {
+        match self.accept(sample)? {
+            Some((stance, statistic)) => self.process(stance, statistic).map(Some),
+            None => Ok(None),
+        }
+    }
+
+    /// Checks and queues a sample, runs the detector: the decision (stance, statistic)
+    /// for the oldest pending sample, when it exists.
+    fn accept(&mut self, sample: &I::Sample) -> Result<Option<(bool, f64)>, NavigatorError> {
         let index = self.pushed;
         if !I::is_finite(sample) {
             return Err(NavigatorError::NonFiniteSample { index });
@@ -1076,10 +1085,55 @@ where
         self.pushed += 1;
         self.last_time = Some(t);
         self.pending.push_back((index, *sample));
-        match decision {
-            Some(d) => self.process(d.stance, d.statistic).map(Some),
-            None => Ok(None),
+        Ok(decision.map(|d| (d.stance, d.statistic)))
+    }
+
+    /// [`push`](Self::push) into a caller's epoch: writes the decided epoch into `epoch`
+    /// (its event list cleared and refilled, keeping its capacity) and returns `true`, or
+    /// returns `false` and leaves `epoch` as it was while the decision is pending. A
+    /// stream that reuses one epoch allocates, once the buffers have grown to the walk's
+    /// needs, only the outcome of each update event (innovation and its covariance, at
+    /// the run-time dimension of [`NavEvent::Update`]): prediction, detection and the
+    /// update arithmetic allocate nothing (fixed-size engines, the built-in detectors
+    /// and aids). [`blank_epoch`](Self::blank_epoch) makes the first epoch.
+    ///
+    /// # Errors
+    /// As [`push`](Self::push); on an error `epoch` may hold a partial event list.
+    pub fn push_into(
+        &mut self,
+        sample: &I::Sample,
+        epoch: &mut Epoch<E::State, N>,
+    ) -> Result<bool, NavigatorError> {
+        let Some((stance, statistic)) = self.accept(sample)? else {
+            return Ok(false);
+        };
+        epoch.events.clear();
+        let (index, t) = self.process_events(stance, statistic, &mut epoch.events)?;
+        epoch.index = index;
+        epoch.t = t;
+        epoch.state.clone_from(self.engine.state());
+        epoch.sigma = self.sigma();
+        epoch.stance = stance;
+        epoch.statistic = statistic;
+        Ok(true)
+    }
+
+    /// An epoch to reuse with [`push_into`](Self::push_into): the current state and σ,
+    /// index 0, no stance, a NaN statistic, room for 8 events.
+    pub fn blank_epoch(&self) -> Epoch<E::State, N> {
+        Epoch {
+            index: 0,
+            t: self.t_state,
+            state: self.engine.state().clone(),
+            sigma: self.sigma(),
+            stance: false,
+            statistic: f64::NAN,
+            events: Vec::with_capacity(8),
         }
+    }
+
+    fn sigma(&self) -> SVector<f64, N> {
+        self.engine.covariance().diagonal().map(|v| v.max(0.0).sqrt())
     }
 
     /// Ends the stream: the epochs of the samples still waiting for their decision. The
@@ -1155,13 +1209,33 @@ where
 
     /// Predict to the oldest pending sample, then the aids.
     fn process(&mut self, stance: bool, statistic: f64) -> Result<Epoch<E::State, N>, NavigatorError> {
+        let mut events = Vec::new();
+        let (index, t) = self.process_events(stance, statistic, &mut events)?;
+        Ok(Epoch {
+            index,
+            t,
+            state: self.engine.state().clone(),
+            sigma: self.sigma(),
+            stance,
+            statistic,
+            events,
+        })
+    }
+
+    /// [`process`](Self::process) with the events appended to `events`: returns the
+    /// epoch's sample index and time.
+    fn process_events(
+        &mut self,
+        stance: bool,
+        statistic: f64,
+        events: &mut Vec<NavEvent>,
+    ) -> Result<(usize, f64), NavigatorError> {
         let Some((index, sample)) = self.pending.pop_front() else {
             return Err(NavigatorError::Config(
                 "detector decision without a pending sample",
             ));
         };
         let (step, dt) = I::step(self.previous.as_ref(), &sample, self.t_state);
-        let mut events = Vec::new();
         if let Some(nominal) = self.nominal_interval(dt) {
             if dt > self.gap_factor * nominal {
                 events.push(NavEvent::Gap { dt, nominal });
@@ -1196,18 +1270,9 @@ where
         };
         self.was_stance = stance;
         for aid in &mut self.aids {
-            aid.epoch(&input, &mut self.engine, &mut events);
+            aid.epoch(&input, &mut self.engine, events);
         }
-        let p = self.engine.covariance();
-        Ok(Epoch {
-            index,
-            t: input.t,
-            state: self.engine.state().clone(),
-            sigma: p.diagonal().map(|v| v.max(0.0).sqrt()),
-            stance,
-            statistic,
-            events,
-        })
+        Ok((index, input.t))
     }
 }
 

@@ -39,16 +39,11 @@ where
         let (r, _) = a.shape_generic();
         match (&self.layout, &self.h) {
             (Layout::Selection(cols), _) => OMatrix::from_fn_generic(r, self.d, |i, j| a[(i, cols[j])]),
-            (Layout::Columns { start, width }, Some(h)) => {
-                let mut out = OMatrix::zeros_generic(r, self.d);
-                out.gemm(
-                    T::one(),
-                    &a.columns(*start, *width),
-                    &h.columns(*start, *width).transpose(),
-                    T::zero(),
-                );
-                out
-            }
+            // Σ over the block's columns only, written out: a transposed view of H would
+            // be an owned, heap-allocated matrix (its row count is the run-time width).
+            (Layout::Columns { start, width }, Some(h)) => OMatrix::from_fn_generic(r, self.d, |i, j| {
+                (*start..*start + *width).fold(T::zero(), |acc, k| acc + a[(i, k)] * h[(j, k)])
+            }),
             (_, Some(h)) => a * h.transpose(),
             (_, None) => OMatrix::zeros_generic(r, self.d),
         }
