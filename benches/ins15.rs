@@ -17,7 +17,9 @@
 //!
 //! Scenario of the per-operation benches: stance at 52° N, rotating about body y at
 //! 36 °/s, 100 Hz; P is the covariance after 1 s of predicts and ZUPTs from the
-//! navigator's P0, so it is dense and correlated as in use.
+//! navigator's P0, so it is dense and correlated as in use. Each operation runs on one
+//! engine kept hot in cache, as in a navigator's loop, its belief restored to the scene's
+//! every 64 calls (`hot`).
 //!
 //! Run (the integrator's quiet-machine figures):
 //! `cargo bench --bench ins15 -- --warm-up-time 1 --measurement-time 3` and
@@ -28,7 +30,7 @@ use std::time::Duration;
 
 mod support;
 
-use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use criterion::{criterion_group, criterion_main, Bencher, Criterion};
 use estim_aiding::aids::HeadingFix;
 use estim_aiding::navigator::NavigatorConfig;
 use estim_aiding::zupt::Zupt;
@@ -99,6 +101,25 @@ fn stance_interval(q_bn: &nalgebra::UnitQuaternion<f64>) -> ImuInterval<f64> {
     )
 }
 
+/// One operation on an engine kept hot in cache, as in the navigator's loop. The belief
+/// is restored every 64 calls (inside the timing: 1/64 of a 2 kB copy per call) so that
+/// every call starts within 63 steps of the scene's belief.
+fn hot<E, R>(b: &mut Bencher<'_, Clock>, engine: &E, mut op: impl FnMut(&mut E) -> R)
+where
+    E: Estimator<f64, 15> + Clone,
+{
+    let mut e = engine.clone();
+    let mut k = 0u32;
+    b.iter(|| {
+        k += 1;
+        if k == 64 {
+            k = 0;
+            e.set_belief(engine.belief().clone());
+        }
+        op(&mut e)
+    });
+}
+
 fn gate() -> ChiSquareGate {
     ChiSquareGate::new(0.9999, usize::MAX).expect("valid gate")
 }
@@ -137,35 +158,23 @@ fn per_operation(c: &mut Criterion<Clock>, s: &Scene) {
     let z = Vector3::zeros();
     let mut g = c.benchmark_group("ins15");
     g.bench_function("predict", |b| {
-        b.iter_batched_ref(
-            || ekf.clone(),
-            |e| e.predict(&s.model, black_box(&s.imu), DT),
-            BatchSize::SmallInput,
-        )
+        hot(b, &ekf, |e| e.predict(&s.model, black_box(&s.imu), DT))
     });
     g.bench_function("zupt_update", |b| {
         let mut gate = gate();
-        b.iter_batched_ref(
-            || ekf.clone(),
-            |e| e.update(&s.zupt, black_box(&z), &s.gyro, &mut gate),
-            BatchSize::SmallInput,
-        )
+        hot(b, &ekf, |e| e.update(&s.zupt, black_box(&z), &s.gyro, &mut gate))
     });
     let yaw = s.x.euler().yaw + 0.5 * DEG;
     g.bench_function("heading_update", |b| {
         let mut gate = gate();
-        b.iter_batched_ref(
-            || ekf.clone(),
-            |e| {
-                e.update(
-                    &HeadingFix,
-                    black_box(&Vector1::new(yaw)),
-                    &(2.0 * DEG),
-                    &mut gate,
-                )
-            },
-            BatchSize::SmallInput,
-        )
+        hot(b, &ekf, |e| {
+            e.update(
+                &HeadingFix,
+                black_box(&Vector1::new(yaw)),
+                &(2.0 * DEG),
+                &mut gate,
+            )
+        })
     });
     g.finish();
 
@@ -190,14 +199,10 @@ fn per_operation(c: &mut Criterion<Clock>, s: &Scene) {
     let ukf = Ukf::new(s.x, s.p).expect("valid belief");
     g.bench_function("ins15_step", |b| {
         let mut gate = gate();
-        b.iter_batched_ref(
-            || ukf.clone(),
-            |e| {
-                e.predict(&s.model, black_box(&s.imu), DT)?;
-                e.update(&s.zupt, black_box(&z), &s.gyro, &mut gate)
-            },
-            BatchSize::SmallInput,
-        )
+        hot(b, &ukf, |e| {
+            e.predict(&s.model, black_box(&s.imu), DT)?;
+            e.update(&s.zupt, black_box(&z), &s.gyro, &mut gate)
+        })
     });
     g.finish();
 
@@ -205,11 +210,7 @@ fn per_operation(c: &mut Criterion<Clock>, s: &Scene) {
     let iekf = Ekf::with_config(s.x, s.p, EkfConfig::iterated(5, 1e-10)).expect("valid config");
     g.bench_function("ins15_zupt_update", |b| {
         let mut gate = gate();
-        b.iter_batched_ref(
-            || iekf.clone(),
-            |e| e.update(&s.zupt, black_box(&z), &s.gyro, &mut gate),
-            BatchSize::SmallInput,
-        )
+        hot(b, &iekf, |e| e.update(&s.zupt, black_box(&z), &s.gyro, &mut gate))
     });
     g.finish();
 
@@ -225,11 +226,7 @@ fn per_operation(c: &mut Criterion<Clock>, s: &Scene) {
         "structured and dense predicts differ"
     );
     g.bench_function("ins15_predict", |b| {
-        b.iter_batched_ref(
-            || ekf.clone(),
-            |e| e.predict(&dense, black_box(&s.imu), DT),
-            BatchSize::SmallInput,
-        )
+        hot(b, &ekf, |e| e.predict(&dense, black_box(&s.imu), DT))
     });
     // The dense covariance product alone, for the flop-rate figure.
     let (phi, q_d) = s.model.discrete(&s.x, &s.imu, DT).expect("discretise");

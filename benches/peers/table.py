@@ -35,6 +35,16 @@ def median_ns(root, bench_id):
         return None
 
 
+def throughput(root, bench_id):
+    """The samples per iteration (criterion's `Throughput::Elements`), or None."""
+    path = os.path.join(root, *bench_id.split("/"), "new", "benchmark.json")
+    try:
+        with open(path) as f:
+            return json.load(f)["throughput"]["Elements"]
+    except (OSError, KeyError, TypeError, ValueError):
+        return None
+
+
 def fmt_time(ns):
     if ns is None:
         return "—"
@@ -64,7 +74,10 @@ def main():
         print(f"| {label} (`{bench_id}`) | {fmt_time(ours)} | {fmt_time(theirs)} | {ratio} | {gflops} |")
     for bench_id in ("pipeline/paper_trial", "pipeline/openshoe"):
         ns = median_ns(root, bench_id)
-        print(f"| whole navigator, `{bench_id}` | {fmt_time(ns)} per run | — | — | — |")
+        samples = throughput(root, bench_id)
+        rate = f"{samples / ns * 1e9 / 1e3:.0f} k samples/s, " if ns and samples else ""
+        per = f"{ns / samples * 1e-3:.2f} µs/sample" if ns and samples else "—"
+        print(f"| whole navigator, `{bench_id}` | {fmt_time(ns)} per run ({rate}{per}) | — | — | — |")
 
 
 if __name__ == "__main__":

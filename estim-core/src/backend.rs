@@ -16,8 +16,9 @@
 //!   the N×N triangular factor.
 //!
 //! [`Backend::for_dimension`] picks the library from the crossovers measured by those
-//! benches ([`FAER_CROSSOVER`]); [`crate::observability`] routes its QR + SVD through
-//! [`right_singular_system`].
+//! benches ([`FAER_CROSSOVER`]); [`right_singular_system`] routes a QR + SVD by it.
+//! [`crate::observability`] stays on nalgebra, generic over the scalar: its stacked
+//! matrices have N = 15–24 columns, where nalgebra's QR + SVD is the faster one.
 
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
@@ -44,9 +45,10 @@ pub enum Operation {
     Svd,
 }
 
-/// The smallest state dimension N from which faer beats nalgebra, per operation, as
-/// measured by `benches/backend.rs` (N = 15, 30, 60, 120, 240) on this project's
-/// 2-core machine (f64, one thread); `usize::MAX` where faer never won.
+/// The smallest state dimension N from which faer beats (or, within the run-to-run
+/// spread, ties) nalgebra at every larger measured N, per operation, as measured by
+/// `benches/backend.rs` (N = 15, 30, 60, 120, 240; f64, one thread); `usize::MAX` where
+/// faer never won.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Crossover {
     /// `Φ P Φᵀ + Q`.
@@ -57,12 +59,11 @@ pub struct Crossover {
     pub svd: usize,
 }
 
-/// The measured crossovers (module documentation; the figures are in the issue-11
-/// report and the README).
+/// The measured crossovers (the figures are in the README).
 pub const FAER_CROSSOVER: Crossover = Crossover {
-    covariance_step: 60,
+    covariance_step: 30,
     update: 60,
-    svd: 60,
+    svd: 120,
 };
 
 impl Backend {
@@ -217,6 +218,7 @@ mod tests {
             assert!((&sr - &s).amax() <= 1e-10 * s[0]);
         }
         assert_eq!(Backend::for_dimension(Operation::Svd, 15), Backend::Nalgebra);
+        assert_eq!(Backend::for_dimension(Operation::Svd, 240), Backend::Faer);
         assert!(update_nalgebra(
             &DMatrix::zeros(3, 3),
             &DMatrix::zeros(3, 3),

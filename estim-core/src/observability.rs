@@ -58,8 +58,9 @@
 //! for a 3000×15 matrix and 6.4–7.7 ms for 30000×24, against 0.45 and 15 ms for
 //! nalgebra's SVD of the tall matrix; faer 0.24, whose SVD also starts with a QR for
 //! tall matrices, took 0.26–0.30 and 5.8–7.5 ms (V only; 0.39–0.50 and 10.5–12.4 ms for
-//! its thin SVD with U), within the run-to-run spread — not enough to justify a second
-//! linear-algebra dependency. Building `Õ` itself costs more: one N×N product per epoch
+//! its thin SVD with U), within the run-to-run spread; on square-ish 4N×N matrices
+//! (`backend/{nalgebra,faer}/svd/N`, feature `faer`) nalgebra wins up to N = 60 and faer
+//! from N = 120, far above this module's state sizes. Building `Õ` itself costs more: one N×N product per epoch
 //! for `Φ_{k,0}` (37 ms of the 40 ms [`analyse`] takes on 10000 epochs of N = 24).
 
 //! # State scaling and named directions
