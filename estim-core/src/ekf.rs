@@ -37,7 +37,7 @@ use crate::estimator::{
     check_dt, check_noise, inject, Belief, DynUpdateOutcome, Estimator, Outcome, UpdateOutcome,
 };
 use crate::gate::Gate;
-use crate::linalg::{all_finite, low_rank_update, symmetrize};
+use crate::linalg::{all_finite, low_rank_update, symmetrize_mut};
 use crate::manifold::Manifold;
 use crate::model::{MeasurementModel, ProcessModel};
 use crate::observer::{Observer, PredictRecord, UpdateRecord};
@@ -304,16 +304,22 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         check_dt(dt, model.max_dt())?;
         let x = self.belief.state();
         let step = model.discretise(x, u, dt)?;
-        let phi = match step.transition {
+        let numerical;
+        let phi = match &step.transition {
             Some(phi) => phi,
-            None => crate::jacobian::numerical_transition(model, x, u, dt, crate::jacobian::default_step())?,
+            None => {
+                numerical =
+                    crate::jacobian::numerical_transition(model, x, u, dt, crate::jacobian::default_step())?;
+                &numerical
+            }
         };
-        if !all_finite(&phi) {
+        if !all_finite(phi) {
             return Err(FilterError::NonFinite("Φ"));
         }
         check_noise(&step.noise, "Q_d")?;
         let x_new = model.propagate(x, u, dt)?;
-        let p_new = symmetrize(&step.propagate_covariance(self.belief.covariance(), &phi));
+        let mut p_new = step.propagate_covariance(self.belief.covariance(), phi);
+        symmetrize_mut(&mut p_new);
         let cross = self
             .observer
             .wants_cross_covariance()
@@ -322,7 +328,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         self.observer.on_predict(&PredictRecord {
             dt,
             belief: &self.belief,
-            transition: Some(&phi),
+            transition: Some(phi),
             cross_covariance: cross.as_ref(),
         });
         Ok(())

@@ -23,7 +23,23 @@ pub fn all_finite<T: RealField + Copy, const R: usize, const C: usize>(a: &SMatr
 
 /// `½ (A + Aᵀ)`.
 pub fn symmetrize<T: RealField + Copy, const N: usize>(a: &SMatrix<T, N, N>) -> SMatrix<T, N, N> {
-    (a + a.transpose()) * nalgebra::convert::<f64, T>(0.5)
+    let mut s = *a;
+    symmetrize_mut(&mut s);
+    s
+}
+
+/// `A ← ½ (A + Aᵀ)` in place: each off-diagonal pair replaced by its mean (the same
+/// numbers as [`symmetrize`]'s, without the transposed and summed temporaries); the
+/// diagonal is left as it is.
+pub fn symmetrize_mut<T: RealField + Copy, const N: usize>(a: &mut SMatrix<T, N, N>) {
+    let half = nalgebra::convert::<f64, T>(0.5);
+    for j in 1..N {
+        for i in 0..j {
+            let m = (a[(i, j)] + a[(j, i)]) * half;
+            a[(i, j)] = m;
+            a[(j, i)] = m;
+        }
+    }
 }
 
 /// Relative asymmetry `max |A − Aᵀ| / max(1, max |A|)`.
@@ -175,6 +191,18 @@ where
 mod tests {
     use super::*;
     use nalgebra::Matrix2;
+
+    #[test]
+    fn symmetrize_is_the_mean_with_the_transpose_exactly() {
+        let a = SMatrix::<f64, 7, 7>::from_fn(|i, j| {
+            ((i * 7 + j) as f64 * 1.37).sin() * 10f64.powi(j as i32 - 3)
+        });
+        let reference = (a + a.transpose()) * 0.5;
+        assert_eq!(symmetrize(&a), reference);
+        let mut b = a;
+        symmetrize_mut(&mut b);
+        assert_eq!(b, reference);
+    }
 
     #[test]
     fn validation_catches_each_defect() {
