@@ -384,6 +384,49 @@ fn the_smoother_and_increment_input_give_one_row_per_sample() {
     );
 }
 
+#[test]
+fn a_rotating_imu_runs_with_a_platform_in_the_settings() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("sim");
+    ok(&[
+        "simulate",
+        "--scenario",
+        "square-walk",
+        "--rotation",
+        "continuous",
+        "--rotation-rate",
+        "36",
+        "--seed",
+        "5",
+        "--out",
+        s(&sim),
+    ]);
+    let w = Walk {
+        imu: dir.path().join("imu.csv"),
+        truth: dir.path().join("truth.csv"),
+        dir,
+    };
+    truncate_csv(&sim.join("imu.csv"), &w.imu, 1400, 1);
+    truncate_csv(&sim.join("truth.csv"), &w.truth, 1400, 1);
+    // Without the platform the spinning start is not still: a one-line error.
+    fails(
+        &["process", "--format", "csv", s(&w.imu)],
+        &["imu.csv", "alignment"],
+    );
+    let config = w.dir.path().join("rotating.toml");
+    let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("aiding/settings/generic.toml");
+    let text = fs::read_to_string(base).unwrap() + "\n[platform]\naxis_b = [0.0, 1.0, 0.0]\n";
+    fs::write(&config, text).unwrap();
+    let out = w.dir.path().join("out");
+    let v = process(&w, &out, &["--config", s(&config), "--aid", "zupt", "zaru"]);
+    check_against_csv(&w, &out, &v);
+    assert!(v["stance_fraction"].as_f64().unwrap() > 0.2, "{v}");
+    assert!(v["rmse_m"].as_f64().unwrap() < 1.0, "{v}");
+    assert!(fs::read_to_string(out.join("config.toml"))
+        .unwrap()
+        .contains("[platform]"));
+}
+
 /// One failing run: status 1 (never 101, never 0), nothing on stdout, exactly one line on
 /// stderr containing every `needle`.
 fn fails(args: &[&str], needles: &[&str]) {

@@ -54,6 +54,10 @@
 //! max_recovery_position_correction_m = 1.0
 //! gap_factor = 5.0
 //!
+//! [platform]                   # optional: a rotating IMU (rate measured by the gyros)
+//! axis_b = [0.0, 1.0, 0.0]
+//! lever_arm_b_m = [0.0, 0.0, 0.0]
+//!
 //! [detector]                   # resolved through the DetectorRegistry by `kind`
 //! kind = "shoe"
 //! window_samples = 3
@@ -80,7 +84,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use estim_core::EngineConfig;
-use estim_models::{BiasModel, GeodeticPosition, ImuNoise};
+use estim_models::{BiasModel, GeodeticPosition, ImuNoise, Platform, PlatformRate};
 use nalgebra::Vector3;
 
 use crate::navigator::{AlignmentConfig, InitialUncertainty, NavigatorConfig};
@@ -397,6 +401,19 @@ pub struct FilterSettings {
     pub accel_range_mps2: Option<f64>,
 }
 
+/// A rotating IMU platform (DESIGN §5): the rate is not given — the gyros measure it.
+/// With it, the shipped detectors remove the platform rate, the ZUPT uses the lever
+/// arm and the ZARU only the axes perpendicular to the rotation axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlatformSettings {
+    /// The rotation axis in body axes (normalised when mapped), e.g. `[0.0, 1.0, 0.0]`.
+    pub axis_b: [f64; 3],
+    /// The sensing point's offset from the axis, body axes, m.
+    #[serde(default)]
+    pub lever_arm_b_m: [f64; 3],
+}
+
 /// The whole settings file (module documentation). Two settings are equal when their
 /// values are (whatever text or origin they came from).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -416,6 +433,9 @@ pub struct Settings {
     pub initial: InitialSettings,
     /// Engine and loop options.
     pub filter: FilterSettings,
+    /// A rotating platform, if the IMU is on one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub platform: Option<PlatformSettings>,
     /// The stance detector, by registry name.
     pub detector: Component,
     /// The aids, by registry name, in the order they run at each epoch.
@@ -438,6 +458,7 @@ impl PartialEq for Settings {
             && self.noise == o.noise
             && self.initial == o.initial
             && self.filter == o.filter
+            && self.platform == o.platform
             && self.detector == o.detector
             && self.aids == o.aids
     }
@@ -677,7 +698,9 @@ impl Settings {
                 ))
             }
         };
+        let platform = self.platform()?;
         Ok(NavigatorConfig {
+            platform,
             noise,
             initial,
             alignment,
@@ -695,11 +718,26 @@ impl Settings {
         })
     }
 
-    /// What a detector factory is told besides its table.
+    /// The platform of `[platform]`, if any.
+    ///
+    /// # Errors
+    /// [`SettingsError::Invalid`] for a zero or non-finite axis or lever arm.
+    pub fn platform(&self) -> Result<Option<Platform<f64>>, SettingsError> {
+        let Some(p) = &self.platform else {
+            return Ok(None);
+        };
+        let platform = Platform::new(Vector3::from(p.axis_b), PlatformRate::Unknown)
+            .and_then(|pl| pl.with_lever_arm(Vector3::from(p.lever_arm_b_m)))
+            .map_err(|e| self.invalid("platform", e.to_string()))?;
+        Ok(Some(platform))
+    }
+
+    /// What a detector factory is told besides its table (the platform is `None` if
+    /// `[platform]` is invalid; [`navigator_config`](Self::navigator_config) reports that).
     pub fn detector_context(&self) -> DetectorContext {
         DetectorContext {
             gravity_mps2: estim_models::earth::STANDARD_GRAVITY,
-            platform: None,
+            platform: self.platform().ok().flatten(),
         }
     }
 
@@ -709,7 +747,7 @@ impl Settings {
             gate_probability: self.filter.gate_probability,
             max_consecutive_rejections: self.filter.max_consecutive_rejections,
             max_recovery_position_correction_m: self.filter.max_recovery_position_correction_m,
-            platform: None,
+            platform: self.platform().ok().flatten(),
         }
     }
 
@@ -902,6 +940,24 @@ mod tests {
         let e = s.build_aids(&AidRegistry::<Engine, 15>::builtin()).err().unwrap();
         assert!(e.to_string().contains("no aid named `quiet`"), "{e}");
         assert!(e.to_string().starts_with("user.toml:"), "{e}");
+    }
+
+    #[test]
+    fn a_platform_reaches_the_config_and_round_trips() {
+        let mut s = Settings::builtin("csv").unwrap();
+        s.platform = Some(PlatformSettings {
+            axis_b: [0.0, 2.0, 0.0],
+            lever_arm_b_m: [0.0, 0.0, 0.01],
+        });
+        let back = Settings::from_toml(&s.to_toml().unwrap(), "p.toml").unwrap();
+        assert_eq!(back, s);
+        let p = back.navigator_config().unwrap().platform.unwrap();
+        assert_eq!(Some(p), back.detector_context().platform);
+        s.platform = Some(PlatformSettings {
+            axis_b: [0.0; 3],
+            lever_arm_b_m: [0.0; 3],
+        });
+        assert!(s.navigator_config().unwrap_err().to_string().contains("platform"));
     }
 
     #[test]
