@@ -910,7 +910,7 @@ mod tests {
     fn a_user_aid_registers_and_is_built_by_name() {
         use crate::aid::{Aid, AidInput, NavEvent};
         type Engine = estim_core::AnyEngine<f64, estim_models::InsState<f64>, 15>;
-        struct Quiet(f64);
+        struct Quiet;
         impl Aid<Engine, 15> for Quiet {
             fn name(&self) -> &str {
                 "quiet"
@@ -925,7 +925,10 @@ mod tests {
         let mut registry = AidRegistry::<Engine, 15>::builtin();
         registry.register("quiet", |t, _| {
             let p: Params = parse_params(t)?;
-            Ok(Box::new(Quiet(p.level_m)))
+            if !(p.level_m > 0.0) {
+                return Err(format!("level_m must be > 0, got {}", p.level_m));
+            }
+            Ok(Box::new(Quiet))
         });
         let mut s = Settings::builtin("csv").unwrap();
         let mut table = toml::Table::new();
