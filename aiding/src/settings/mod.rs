@@ -925,7 +925,7 @@ mod tests {
         let mut registry = AidRegistry::<Engine, 15>::builtin();
         registry.register("quiet", |t, _| {
             let p: Params = parse_params(t)?;
-            if !(p.level_m > 0.0) {
+            if p.level_m.is_nan() || p.level_m <= 0.0 {
                 return Err(format!("level_m must be > 0, got {}", p.level_m));
             }
             Ok(Box::new(Quiet))
