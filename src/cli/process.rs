@@ -164,6 +164,7 @@ pub struct ProcessArgs {
 
     /// The aids to run, in order, by registry name (zupt, zaru, building-heading),
     /// replacing the settings' list; each keeps its table from the settings if it has one.
+    /// Takes every following word: put FILE before it.
     #[arg(long, value_name = "NAME", num_args = 1..)]
     pub aid: Vec<String>,
 
