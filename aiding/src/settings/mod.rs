@@ -917,7 +917,7 @@ mod tests {
     fn a_user_aid_registers_and_is_built_by_name() {
         use crate::aid::{Aid, AidInput, NavEvent};
         type Engine = estim_core::AnyEngine<f64, estim_models::InsState<f64>, 15>;
-        struct Quiet;
+        struct Quiet(f64);
         impl Aid<Engine, 15> for Quiet {
             fn name(&self) -> &str {
                 // The parameter reaches the aid: 1.5 m names it.
@@ -940,7 +940,7 @@ mod tests {
             if p.level_m.is_nan() || p.level_m <= 0.0 {
                 return Err(format!("level_m must be > 0, got {}", p.level_m));
             }
-            Ok(Box::new(Quiet))
+            Ok(Box::new(Quiet(p.level_m)))
         });
         let mut s = Settings::builtin("csv").unwrap();
         let mut table = toml::Table::new();
