@@ -49,7 +49,11 @@ pub struct UkfConfig<T> {
     pub kappa: T,
     /// Maximum iterations of the manifold mean (default 20).
     pub mean_max_iterations: usize,
-    /// Stop the mean iteration when the tangent correction is below this.
+    /// Stop the mean iteration when the tangent correction is below this, or when a
+    /// correction is more than half the previous one: Gauss–Newton on the mean contracts
+    /// much faster than that until it reaches the precision the state's representation
+    /// allows (e.g. a geodetic position in radians cannot move by 1e-10 m), where the
+    /// correction stagnates.
     pub mean_tolerance: T,
     /// Apply the reset Jacobian after injection (default true).
     pub reset: bool,
@@ -182,21 +186,48 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         Ok(l * self.weights.c.sqrt())
     }
 
-    /// Iterative weighted mean on the manifold of `y0` (centre) and the ± points.
-    fn manifold_mean(&self, y0: &S, plus: &[S; N], minus: &[S; N]) -> S {
+    /// Iterative weighted mean on the manifold of `y0` (centre) and the ± points, with
+    /// every point's deviation `y ⊟ mean` from it. Each Gauss–Newton step `mean ←
+    /// mean ⊞ Σ wᵢ (yᵢ ⊟ mean)` needs the deviations from the current mean; a step of
+    /// at most `mean_tolerance`, or one more than half the previous step (stagnation,
+    /// [`UkfConfig::mean_tolerance`]), ends the iteration without being applied, so that
+    /// the deviations it was computed from are those from the returned mean (the
+    /// covariance reuses them instead of a further pass of ⊟).
+    #[allow(clippy::type_complexity)]
+    fn manifold_mean(
+        &self,
+        y0: &S,
+        plus: &[S; N],
+        minus: &[S; N],
+    ) -> (S, SVector<T, N>, [SVector<T, N>; N], [SVector<T, N>; N]) {
         let w = &self.weights;
         let mut mean = y0.clone();
-        for _ in 0..self.config.mean_max_iterations {
-            let mut d = y0.boxminus(&mean) * w.mean0;
+        let mut dp = [SVector::<T, N>::zeros(); N];
+        let mut dm = [SVector::<T, N>::zeros(); N];
+        let deviations = |mean: &S, dp: &mut [SVector<T, N>; N], dm: &mut [SVector<T, N>; N]| {
             for j in 0..N {
-                d += (plus[j].boxminus(&mean) + minus[j].boxminus(&mean)) * w.other;
+                dp[j] = plus[j].boxminus(mean);
+                dm[j] = minus[j].boxminus(mean);
             }
+            y0.boxminus(mean)
+        };
+        let half = nalgebra::convert::<f64, T>(0.5);
+        let mut previous: Option<T> = None;
+        for _ in 0..self.config.mean_max_iterations {
+            let d0 = deviations(&mean, &mut dp, &mut dm);
+            let mut d = d0 * w.mean0;
+            for j in 0..N {
+                d += (dp[j] + dm[j]) * w.other;
+            }
+            let norm = d.norm();
+            if norm <= self.config.mean_tolerance || previous.is_some_and(|p| norm > p * half) {
+                return (mean, d0, dp, dm);
+            }
+            previous = Some(norm);
             mean = mean.boxplus(&d);
-            if d.norm() <= self.config.mean_tolerance {
-                break;
-            }
         }
-        mean
+        let d0 = deviations(&mean, &mut dp, &mut dm);
+        (mean, d0, dp, dm)
     }
 
     #[allow(clippy::type_complexity)]
@@ -222,17 +253,15 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
             plus[j] = model.propagate(&x.boxplus(&col), u, dt)?;
             minus[j] = model.propagate(&x.boxplus(&(-col)), u, dt)?;
         }
-        let mean = self.manifold_mean(&y0, &plus, &minus);
+        let (mean, d0, dev_plus, dev_minus) = self.manifold_mean(&y0, &plus, &minus);
         if !mean.is_finite() {
             return Err(FilterError::NonFinite("sigma-point mean"));
         }
         let w = &self.weights;
-        let d0 = y0.boxminus(&mean);
         let mut p = d0 * d0.transpose() * w.cov0;
         let mut cross = SMatrix::<T, N, N>::zeros();
         for j in 0..N {
-            let dp = plus[j].boxminus(&mean);
-            let dm = minus[j].boxminus(&mean);
+            let (dp, dm) = (dev_plus[j], dev_minus[j]);
             p += (dp * dp.transpose() + dm * dm.transpose()) * w.other;
             let col: SVector<T, N> = offsets.column(j).into_owned();
             cross += col * (dp - dm).transpose() * w.other;
