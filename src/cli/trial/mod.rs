@@ -286,7 +286,7 @@ pub struct TrialRunArgs {
     )]
     pub filters: Vec<String>,
 
-    /// Run the UKF (≈10× the EKF's cost) only on the seeds ≡ 1 (mod K) — every K-th
+    /// Run the UKF (about 7× the EKF's cost) only on the seeds ≡ 1 (mod K) — every K-th
     /// seed, the same ones whatever the seed range, so partial runs merge to one; 1 runs
     /// it on every seed. Each row reports its own seed count.
     #[arg(long, value_name = "K", default_value_t = 5)]

@@ -427,7 +427,7 @@ fn markdown(
     if settings.filters.iter().any(|f| f == "ukf") && settings.ukf_every > 1 {
         let _ = writeln!(
             m,
-            "- the UKF (about ten times the EKF's cost) runs on the seeds ≡ 1 (mod {}) only; each row gives its own seed count\n",
+            "- the UKF (about seven times the EKF's cost) runs on the seeds ≡ 1 (mod {}) only; each row gives its own seed count\n",
             settings.ukf_every
         );
     }
