@@ -19,8 +19,9 @@
 //! centred window of ±`reach_s`. Keys: `sample_rate_hz` (required: the reach is
 //! converted at it), `window_samples` (3), `sigma_a_mps2` (0.01), `sigma_g_deg_s` (0.1),
 //! `gravity_mps2` (the context's), `gamma_min` (2000), `gamma_max` (10⁶), `kappa` (3),
-//! `peak_fraction` (0.007), `reach_s` (0.25). It has no platform compensation, so it
-//! refuses a context with a platform.
+//! `peak_fraction` (0.007), `reach_s` (0.25). It refuses a context with a platform:
+//! [`AdaptiveShoe::with_platform`] compensates its statistic, but the gait-following
+//! threshold was chosen on walks without rotation only.
 //!
 //! # Shipped aids ([`AidRegistry::builtin`])
 //! Each takes `gate_probability` and `recovery_after` (consecutive rejections) from the
@@ -142,6 +143,12 @@ fn known<V>(map: &BTreeMap<String, V>) -> String {
     map.keys().cloned().collect::<Vec<_>>().join(", ")
 }
 
+/// The factory registered for `kind`, or [`ComponentError::Unknown`] listing the names.
+fn factory<'a, V>(map: &'a BTreeMap<String, V>, kind: &str) -> Result<&'a V, ComponentError> {
+    map.get(kind)
+        .ok_or_else(|| ComponentError::Unknown { known: known(map) })
+}
+
 /// Detector factories by name (module documentation).
 pub struct DetectorRegistry {
     factories: BTreeMap<String, DetectorFactory>,
@@ -258,7 +265,9 @@ impl DetectorRegistry {
         });
         r.register("adaptive-shoe", |t, ctx| {
             if ctx.platform.is_some() {
-                return Err("adaptive-shoe has no rotating-platform compensation; use `shoe`".into());
+                return Err(
+                    "adaptive-shoe's threshold is not tuned for a rotating platform; use `shoe`".into(),
+                );
             }
             let p: AdaptiveParams = parse_params(t)?;
             Ok(Box::new(
@@ -309,13 +318,7 @@ impl DetectorRegistry {
         component: &Component,
         ctx: &DetectorContext,
     ) -> Result<BoxedDetector, ComponentError> {
-        let f = self
-            .factories
-            .get(&component.kind)
-            .ok_or_else(|| ComponentError::Unknown {
-                known: known(&self.factories),
-            })?;
-        f(&component.params, ctx).map_err(ComponentError::Refused)
+        factory(&self.factories, &component.kind)?(&component.params, ctx).map_err(ComponentError::Refused)
     }
 }
 
@@ -444,13 +447,7 @@ impl<E, const N: usize> AidRegistry<E, N> {
     /// # Errors
     /// [`ComponentError::Unknown`] or the factory's [`ComponentError::Refused`].
     pub fn build(&self, component: &Component, ctx: &AidContext) -> Result<BoxedAid<E, N>, ComponentError> {
-        let f = self
-            .factories
-            .get(&component.kind)
-            .ok_or_else(|| ComponentError::Unknown {
-                known: known(&self.factories),
-            })?;
-        f(&component.params, ctx).map_err(ComponentError::Refused)
+        factory(&self.factories, &component.kind)?(&component.params, ctx).map_err(ComponentError::Refused)
     }
 }
 
