@@ -3,7 +3,9 @@
 //! **Predict** (Groves 2013, §3.2.2 and §14.1): `x̂⁻ = f(x̂, u, Δt)`,
 //! `P⁻ = Φ P Φᵀ + Q_d` with Φ and Q_d at the prior x̂ (via the model's
 //! declared covariance step ([`Discrete::covariance_step`](crate::Discrete), so structured
-//! models run their fast path).
+//! models run their fast path), or, when the observer needs neither Φ nor the
+//! cross-covariance, the model's
+//! [`fused_covariance_step`](crate::ProcessModel::fused_covariance_step) if it has one.
 //!
 //! **Update** (Groves §3.2.2; Joseph form Bucy & Joseph 1968): `ν = z ⊟ h(x̂⁻)`,
 //! `S = H P⁻ Hᵀ + R`, `K = P⁻ Hᵀ S⁻¹`, `δ̂ = K ν`,
@@ -37,7 +39,7 @@ use crate::estimator::{
     check_dt, check_noise, inject, Belief, DynUpdateOutcome, Estimator, Outcome, UpdateOutcome,
 };
 use crate::gate::Gate;
-use crate::linalg::{all_finite, low_rank_update, symmetrize_mut};
+use crate::linalg::{all_finite, low_rank_update_mut, symmetrize_mut};
 use crate::manifold::Manifold;
 use crate::model::{MeasurementModel, ProcessModel};
 use crate::observer::{Observer, PredictRecord, UpdateRecord};
@@ -166,7 +168,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         }
         let d = src.dim();
         let x_prior = self.belief.state();
-        let p = *self.belief.covariance();
+        let p = self.belief.covariance();
         let selection = matches!(src.layout(), Layout::Selection(_));
 
         let mut delta = SVector::<T, N>::zeros();
@@ -185,7 +187,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
                 d,
             };
             let r = src.noise(&x_i)?;
-            let p_ht: OMatrix<T, Const<N>, Src::D> = op.mul_ht::<Const<N>>(&p); // P Hᵀ, N×M
+            let p_ht: OMatrix<T, Const<N>, Src::D> = op.mul_ht::<Const<N>>(p); // P Hᵀ, N×M
             let hp = p_ht.transpose(); // H P (P symmetric)
             let s = symmetrize_d(&(op.mul_ht::<Src::D>(&hp) + &r));
             let chol = cholesky_of(s.clone(), "S")?;
@@ -226,18 +228,16 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         let (Some(outcome), Some((k, op, r, hp))) = (outcome, last) else {
             return Err(FilterError::Config("max_iterations must be at least 1".into()));
         };
-        // A = (I − K H) P = P − K (H P), a rank-M column update of P.
-        let a = low_rank_update(&p, &k, &hp);
-        let p_post = match self.config.covariance_form {
+        // A = (I − K H) P = P − K (H P), a rank-M column update of a copy of P.
+        let mut p_post = *p;
+        low_rank_update_mut(&mut p_post, &k, &hp);
+        if self.config.covariance_form == CovarianceForm::Joseph {
             // A (I − K H)ᵀ + K R Kᵀ = A − W Kᵀ, W = A Hᵀ − K R: A Hᵀ is formed from A
             // (not as P Hᵀ − K H P Hᵀ, a difference of large terms when R ≪ H P Hᵀ).
-            CovarianceForm::Joseph => {
-                let w = op.mul_ht::<Const<N>>(&a) - &k * r;
-                low_rank_update(&a, &w, &k.transpose())
-            }
-            CovarianceForm::Standard => a,
-        };
-        let (x_new, p_new) = inject(x_prior, &delta, &p_post, self.config.reset);
+            let w = op.mul_ht::<Const<N>>(&p_post) - &k * r;
+            low_rank_update_mut(&mut p_post, &w, &k.transpose());
+        }
+        let (x_new, p_new) = inject(x_prior, &delta, p_post, self.config.reset);
         self.belief.commit(x_new, p_new)?;
         self.report_update(&outcome);
         Ok(outcome)
@@ -303,6 +303,20 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
     {
         check_dt(dt, model.max_dt())?;
         let x = self.belief.state();
+        if !self.observer.wants_transition() && !self.observer.wants_cross_covariance() {
+            if let Some(mut p_new) = model.fused_covariance_step(x, u, dt, self.belief.covariance())? {
+                let x_new = model.propagate(x, u, dt)?;
+                symmetrize_mut(&mut p_new);
+                self.belief.commit(x_new, p_new)?;
+                self.observer.on_predict(&PredictRecord {
+                    dt,
+                    belief: &self.belief,
+                    transition: None,
+                    cross_covariance: None,
+                });
+                return Ok(());
+            }
+        }
         let step = model.discretise(x, u, dt)?;
         let numerical;
         let phi = match &step.transition {

@@ -7,7 +7,7 @@ use nalgebra::{Const, DefaultAllocator, Dim, Dyn, OMatrix, OVector, RealField, S
 use crate::dynamic::DynMeasurement;
 use crate::error::FilterError;
 use crate::gate::{Gate, GateDecision};
-use crate::linalg::{sanity_check_covariance, symmetrize, validate_covariance};
+use crate::linalg::{sanity_check_covariance, symmetrize, symmetrize_mut, validate_covariance};
 use crate::manifold::Manifold;
 use crate::model::{MeasurementModel, ProcessModel};
 
@@ -291,14 +291,15 @@ where
 pub(crate) fn inject<T: RealField + Copy, S: Manifold<T, N>, const N: usize>(
     x: &S,
     delta: &SVector<T, N>,
-    p_post: &SMatrix<T, N, N>,
+    p_post: SMatrix<T, N, N>,
     apply_reset: bool,
 ) -> (S, SMatrix<T, N, N>) {
     let x_new = x.boxplus(delta);
-    let p = if apply_reset {
-        x.reset_covariance(delta, p_post)
+    let mut p = if apply_reset {
+        x.reset_covariance(delta, &p_post)
     } else {
-        *p_post
+        p_post
     };
-    (x_new, symmetrize(&p))
+    symmetrize_mut(&mut p);
+    (x_new, p)
 }

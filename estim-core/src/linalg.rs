@@ -174,9 +174,23 @@ where
     DefaultAllocator: Allocator<Const<N>, D> + Allocator<D, Const<N>>,
 {
     let mut out = *p;
+    low_rank_update_mut(&mut out, k, b);
+    out
+}
+
+/// [`low_rank_update`] in place: `P ← P − K B`.
+pub fn low_rank_update_mut<T, D, const N: usize>(
+    p: &mut SMatrix<T, N, N>,
+    k: &OMatrix<T, Const<N>, D>,
+    b: &OMatrix<T, D, Const<N>>,
+) where
+    T: RealField + Copy,
+    D: Dim,
+    DefaultAllocator: Allocator<Const<N>, D> + Allocator<D, Const<N>>,
+{
     let m = b.nrows();
     let ks = k.as_slice();
-    for (c, col) in out.as_mut_slice().chunks_exact_mut(N.max(1)).enumerate() {
+    for (c, col) in p.as_mut_slice().chunks_exact_mut(N.max(1)).enumerate() {
         for j in 0..m {
             let bj = b[(j, c)];
             for (o, &kv) in col.iter_mut().zip(&ks[j * N..(j + 1) * N]) {
@@ -184,7 +198,6 @@ where
             }
         }
     }
-    out
 }
 
 #[cfg(test)]

@@ -123,6 +123,27 @@ pub trait ProcessModel<T: RealField + Copy, const N: usize> {
     fn max_dt(&self) -> Option<T> {
         None
     }
+
+    /// A fused covariance step: `Φ P Φᵀ + Q_d` of the step from `x` over `u`, `dt`,
+    /// computed from the model's own block structure without forming Φ and Q_d as
+    /// N×N matrices; `Ok(None)` (the default) when the model has none.
+    ///
+    /// The EKF takes it when its observer needs neither Φ nor the cross-covariance
+    /// ([`Observer::wants_transition`](crate::Observer::wants_transition),
+    /// [`Observer::wants_cross_covariance`](crate::Observer::wants_cross_covariance)),
+    /// and [`discretise`](Self::discretise) otherwise, so an implementation must equal
+    /// `Φ P Φᵀ + Q_d` of [`discretise`](Self::discretise) to rounding, and validate what
+    /// `discretise` validates (non-finite blocks are a [`ModelError`]).
+    fn fused_covariance_step(
+        &self,
+        x: &Self::State,
+        u: &Self::Input,
+        dt: T,
+        p: &SMatrix<T, N, N>,
+    ) -> Result<Option<SMatrix<T, N, N>>, ModelError> {
+        let _ = (x, u, dt, p);
+        Ok(None)
+    }
 }
 
 /// The declared structure of a measurement Jacobian H (M×N), which lets the engines

@@ -21,7 +21,8 @@ pub struct PredictRecord<'a, T: RealField + Copy, S, const N: usize> {
     pub dt: T,
     /// The predicted belief `(x̂⁻_{k+1}, P⁻_{k+1})`.
     pub belief: &'a Belief<T, S, N>,
-    /// Φ used by the step (EKF; `None` for the UKF).
+    /// Φ used by the step (EKF; `None` for the UKF, and for an EKF predict that took
+    /// the model's fused covariance step because the observer does not want Φ).
     pub transition: Option<&'a SMatrix<T, N, N>>,
     /// `C_k = Cov(δ_k, δ⁻_{k+1})` (EKF: `P_k Φᵀ`; UKF: the sigma-point cross-covariance),
     /// present when the observer asked for it ([`Observer::wants_cross_covariance`]).
@@ -69,6 +70,14 @@ pub trait Observer<T: RealField + Copy, S, const N: usize> {
     fn wants_cross_covariance(&self) -> bool {
         false
     }
+    /// Whether the EKF's predicts must form Φ and report it in
+    /// [`PredictRecord::transition`]. Default true; an observer that never reads Φ
+    /// returns false, which lets the EKF take a model's
+    /// [`fused_covariance_step`](crate::ProcessModel::fused_covariance_step) (the
+    /// record's transition is then `None`). `()` returns false.
+    fn wants_transition(&self) -> bool {
+        true
+    }
     /// After a predict.
     fn on_predict(&mut self, record: &PredictRecord<'_, T, S, N>) {
         let _ = record;
@@ -83,7 +92,11 @@ pub trait Observer<T: RealField + Copy, S, const N: usize> {
     }
 }
 
-impl<T: RealField + Copy, S, const N: usize> Observer<T, S, N> for () {}
+impl<T: RealField + Copy, S, const N: usize> Observer<T, S, N> for () {
+    fn wants_transition(&self) -> bool {
+        false
+    }
+}
 
 impl<T: RealField + Copy, S, const N: usize, A, B> Observer<T, S, N> for (A, B)
 where
@@ -92,6 +105,9 @@ where
 {
     fn wants_cross_covariance(&self) -> bool {
         self.0.wants_cross_covariance() || self.1.wants_cross_covariance()
+    }
+    fn wants_transition(&self) -> bool {
+        self.0.wants_transition() || self.1.wants_transition()
     }
     fn on_predict(&mut self, record: &PredictRecord<'_, T, S, N>) {
         self.0.on_predict(record);
@@ -110,6 +126,9 @@ where
 impl<T: RealField + Copy, S, const N: usize, O: Observer<T, S, N> + ?Sized> Observer<T, S, N> for Box<O> {
     fn wants_cross_covariance(&self) -> bool {
         (**self).wants_cross_covariance()
+    }
+    fn wants_transition(&self) -> bool {
+        (**self).wants_transition()
     }
     fn on_predict(&mut self, record: &PredictRecord<'_, T, S, N>) {
         (**self).on_predict(record);

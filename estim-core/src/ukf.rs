@@ -343,7 +343,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
             let k: OMatrix<T, Const<N>, Src::D> = chol.solve(&p_xz.transpose()).transpose();
             let delta = &k * &outcome.innovation;
             let p_post = p - &k * &outcome.innovation_covariance * k.transpose();
-            let (x_new, p_new) = inject(x, &delta, &p_post, self.config.reset);
+            let (x_new, p_new) = inject(x, &delta, p_post, self.config.reset);
             self.belief.commit(x_new, p_new)?;
         }
         report_update(&mut self.observer, &self.belief, &outcome);

@@ -170,6 +170,32 @@ proptest! {
         prop_assert_eq!(fast.state(), &m.propagate(&x, &u, dt).unwrap());
     }
 
+    /// The fused step (no Φ or Q_d formed) against the dense product of `discrete`'s Φ
+    /// and Q_d, first and second order, rate samples and increments; Van Loan and the
+    /// full terms have none.
+    #[test]
+    fn fused_step_matches_dense(
+        x in state(), u in interval(), noise in noise(), dt in 1e-4..0.1f64, p in covariance(),
+    ) {
+        let base = PhiAngleModel::low_cost(noise).unwrap();
+        for method in [Discretisation::FirstOrder, Discretisation::SecondOrder] {
+            let m = base.with_discretisation(method);
+            let (phi, q) = m.discrete(&x, &u, dt).unwrap();
+            let fused = m.fused_covariance_step(&x, &u, dt, &p).unwrap().expect("low-cost model fuses");
+            assert_close(&fused, &dense_covariance_step(&p, &phi, &q), 1e-12, "fused")?;
+            prop_assert_eq!(fused, fused.transpose());
+            let inc = ImuIncrements::from_interval(&u, dt);
+            let mi = m.with_input::<ImuIncrements<f64>>();
+            let (phi, q) = mi.discrete(&x, &inc, dt).unwrap();
+            let fused = mi.fused_covariance_step(&x, &inc, dt, &p).unwrap().expect("fuses");
+            assert_close(&fused, &dense_covariance_step(&p, &phi, &q), 1e-12, "fused (increments)")?;
+        }
+        let van_loan = base.with_discretisation(Discretisation::VanLoan);
+        prop_assert!(van_loan.fused_covariance_step(&x, &u, dt, &p).unwrap().is_none());
+        let full = PhiAngleModel::full(estim_models::GravityModel::Wgs84, noise).unwrap();
+        prop_assert!(full.fused_covariance_step(&x, &u, dt, &p).unwrap().is_none());
+    }
+
     /// A Φ outside the pattern (a random dense one, or the low-cost one with one
     /// structural zero disturbed) takes the structured step, still equal to dense.
     #[test]
@@ -185,6 +211,62 @@ proptest! {
         let fast = low_cost_covariance_step(&p, &phi, &q);
         assert_close(&fast, &dense_covariance_step(&p, &phi, &q), 1e-12, "perturbed Φ")?;
     }
+}
+
+/// Records whether each predict reported Φ.
+struct Transitions {
+    wants: bool,
+    reported: Vec<bool>,
+}
+
+impl estim_core::Observer<f64, InsState<f64>, 15> for Transitions {
+    fn wants_transition(&self) -> bool {
+        self.wants
+    }
+    fn on_predict(&mut self, r: &estim_core::PredictRecord<'_, f64, InsState<f64>, 15>) {
+        self.reported.push(r.transition.is_some());
+    }
+}
+
+/// The EKF takes the fused step only for an observer that does not want Φ, and both
+/// paths give the same belief; a failing fused step leaves the belief unchanged.
+#[test]
+fn ekf_takes_the_fused_step_only_without_a_transition_observer() {
+    let noise = ImuNoise::isotropic(1e-3, 1e-2, BiasModel::RandomConstant, BiasModel::RandomConstant);
+    let m = PhiAngleModel::low_cost(noise).unwrap();
+    let mut x = InsState::new(
+        GeodeticPosition::from_degrees(52.0, 0.0, 0.0),
+        Vector3::new(0.3, -0.1, 0.0),
+        UnitQuaternion::from_euler_angles(0.1, -0.2, 0.7),
+    );
+    x.b_g = Vector3::new(1e-3, -2e-3, 5e-4);
+    let u = ImuInterval::new(
+        ImuRates::new(Vector3::new(0.1, 0.6, 0.0), Vector3::new(0.5, 0.2, -9.8)),
+        ImuRates::new(Vector3::new(0.2, 0.5, 0.1), Vector3::new(0.4, 0.3, -9.7)),
+    );
+    let p0 = M15::from_fn(|i, j| if i == j { 1e-2 } else { 1e-4 });
+    let run = |wants: bool| {
+        let mut ekf = estim_core::Ekf::new(x, p0).unwrap().with_observer(Transitions {
+            wants,
+            reported: Vec::new(),
+        });
+        for _ in 0..50 {
+            ekf.predict(&m, &u, 0.01).unwrap();
+        }
+        ekf
+    };
+    let (fused, formed) = (run(false), run(true));
+    assert!(fused.observer().reported.iter().all(|&r| !r));
+    assert!(formed.observer().reported.iter().all(|&r| r));
+    assert_eq!(fused.state(), formed.state());
+    let scale = formed.covariance().amax();
+    assert!((fused.covariance() - formed.covariance()).amax() <= 1e-12 * scale);
+
+    let mut bad = run(false);
+    let before = bad.belief().clone();
+    let broken = ImuInterval::constant(ImuRates::new(Vector3::new(f64::NAN, 0.0, 0.0), Vector3::zeros()));
+    assert!(bad.predict(&m, &broken, 0.01).is_err());
+    assert_eq!(bad.belief(), &before);
 }
 
 /// f32 runs the same path (no f64-only code in it).

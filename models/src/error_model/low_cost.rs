@@ -44,6 +44,15 @@
 //! block j needs its first 3(j+1) rows only), mirrored, plus Q_d: about 1.7·10³
 //! multiply–adds where the dense product takes 6.75·10³, and every inner loop runs
 //! over a contiguous 15-vector, so the compiler vectorises it.
+//!
+//! # The fused step
+//! When the engine needs neither Φ nor Q_d as matrices (an EKF whose observer does not
+//! read Φ; [`ProcessModel::fused_covariance_step`](estim_core::ProcessModel)), the same
+//! blocks give `Φ P Φᵀ + Q_d` directly: `T = Φ P` by block rows (`T_p• = P_p• + Δt
+//! P_v• + Φ_pφ P_φ• + Φ_p,ba P_a•`, `T_v• = P_v• + Φ_vφ P_φ• + Φ_v,ba P_a• + Φ_v,bg
+//! P_g•`, `T_φ• = P_φ• + Φ_φ,bg P_g•`, `T_a• = D_a P_a•`, `T_g• = D_g P_g•`), then the
+//! upper blocks of `T Φᵀ` the same way, mirrored, plus the Q_d blocks: 39 3×3 products
+//! (about 1.05·10³ multiply–adds), no 15×15 Φ or Q_d written, read or checked.
 
 use nalgebra::{Matrix3, RealField, SMatrix, Vector3};
 
@@ -138,14 +147,51 @@ pub(crate) fn low_cost_discrete_into<T: RealField + Copy>(
     Ok(true)
 }
 
-fn discrete<T: RealField + Copy>(
+/// Φ and Q_d of the low-cost model by block (module documentation): the non-zero
+/// blocks of Φ besides its identity diagonal and `Φ_pv = I Δt`, and the upper blocks
+/// of Q_d (those not listed are zero). The first-order step has the `Δt²` blocks of Φ
+/// and every Q_d block off (v,v), (φ,φ) and the bias diagonals zero.
+#[derive(Debug, Clone, Copy)]
+struct StepBlocks<T: RealField + Copy> {
+    dt: T,
+    /// `Φ_pφ`, `Φ_p,ba`, `Φ_vφ`, `Φ_v,ba`, `Φ_v,bg`, `Φ_φ,bg`.
+    p_phi: Matrix3<T>,
+    p_ba: Matrix3<T>,
+    v_phi: Matrix3<T>,
+    v_ba: Matrix3<T>,
+    v_bg: Matrix3<T>,
+    phi_bg: Matrix3<T>,
+    /// Diagonals of `Φ_ba,ba`, `Φ_bg,bg`.
+    diag_a: Vector3<T>,
+    diag_g: Vector3<T>,
+    /// Upper blocks of Q_d; `q_pp`, `q_vv`, `q_ff` symmetric.
+    q_pp: Matrix3<T>,
+    q_pv: Matrix3<T>,
+    q_pf: Matrix3<T>,
+    q_pa: Matrix3<T>,
+    q_vv: Matrix3<T>,
+    q_vf: Matrix3<T>,
+    q_va: Matrix3<T>,
+    q_vg: Matrix3<T>,
+    q_ff: Matrix3<T>,
+    q_fg: Matrix3<T>,
+    q_aa: Vector3<T>,
+    q_gg: Vector3<T>,
+}
+
+/// `(M + Mᵀ) / 2`.
+fn sym<T: RealField + Copy>(m: &Matrix3<T>) -> Matrix3<T> {
+    (m + m.transpose()) * nalgebra::convert::<f64, T>(0.5)
+}
+
+/// The blocks of one step, validated like [`discretise`](super::discretise): `dt`
+/// positive and finite, the blocks of F and Q_c finite. The noise model was validated
+/// when the model was built (its fields are private).
+fn step_blocks<T: RealField + Copy>(
     second: bool,
     lin: &Linearisation<T>,
     noise: &ImuNoise<T>,
-    phi: &mut SMatrix<T, N, N>,
-    q: &mut SMatrix<T, N, N>,
-) -> Result<(), ErrorModelError> {
-    noise.validate()?;
+) -> Result<StepBlocks<T>, ErrorModelError> {
     let dt = lin.dt;
     if !(dt > T::zero() && dt.is_finite()) {
         return Err(ErrorModelError::InvalidTimeStep(
@@ -172,103 +218,247 @@ fn discrete<T: RealField + Copy>(
     }
     let half: T = nalgebra::convert(0.5);
     let one = Vector3::repeat(T::one());
-    let (p, v, f, ba, bg) = (0, 3, 6, 9, 12);
+    let z = Matrix3::zeros();
 
     // Φ (module documentation); the second-order terms are (FΔt)² / 2.
     let a_dt = k.a * dt;
     let b_dt = k.b * dt;
     let da_dt = k.d_a * dt;
     let dg_dt = k.d_g * dt;
-    let (p_phi, p_ba, v_ba, v_bg, phi_bg, diag_a, diag_g) = if second {
-        let h2 = half * dt;
-        (
-            a_dt * h2,
-            b_dt * h2,
-            b_dt + scale_columns(&b_dt, &da_dt) * half,
-            mm(&a_dt, &b_dt) * half,
-            b_dt + scale_columns(&b_dt, &dg_dt) * half,
-            one + da_dt + da_dt.component_mul(&da_dt) * half,
-            one + dg_dt + dg_dt.component_mul(&dg_dt) * half,
-        )
-    } else {
-        let z = Matrix3::zeros();
-        (z, z, b_dt, z, b_dt, one + da_dt, one + dg_dt)
-    };
+    if !second {
+        return Ok(StepBlocks {
+            dt,
+            p_phi: z,
+            p_ba: z,
+            v_phi: a_dt,
+            v_ba: b_dt,
+            v_bg: z,
+            phi_bg: b_dt,
+            diag_a: one + da_dt,
+            diag_g: one + dg_dt,
+            q_pp: z,
+            q_pv: z,
+            q_pf: z,
+            q_pa: z,
+            q_vv: sym(&(k.q_v * dt)),
+            q_vf: z,
+            q_va: z,
+            q_vg: z,
+            q_ff: sym(&(k.q_phi * dt)),
+            q_fg: z,
+            q_aa: k.q_a * dt,
+            q_gg: k.q_g * dt,
+        });
+    }
+    let h2 = half * dt;
+    let p_phi = a_dt * h2;
+    let p_ba = b_dt * h2;
+    let v_ba = b_dt + scale_columns(&b_dt, &da_dt) * half;
+    let v_bg = mm(&a_dt, &b_dt) * half;
+    let phi_bg = b_dt + scale_columns(&b_dt, &dg_dt) * half;
+    let diag_a = one + da_dt + da_dt.component_mul(&da_dt) * half;
+    let diag_g = one + dg_dt + dg_dt.component_mul(&dg_dt) * half;
+
+    // Φ Q_c Φᵀ over the block columns v, φ, b_a, b_g (module documentation), then
+    // ½(Φ Q_c Φᵀ + Q_c)Δt: the Q_c terms are Q_v (v,v), Q_φ (φ,φ), the bias PSDs.
+    let dt2 = dt * dt;
+    let p_phi_q = mm(&p_phi, &k.q_phi); // Φ_pφ Q_φ
+    let v_phi_q = mm(&a_dt, &k.q_phi); // Φ_vφ Q_φ
+    let p_ba_q = scale_columns(&p_ba, &k.q_a); // Φ_p,ba q_a
+    let v_ba_q = scale_columns(&v_ba, &k.q_a);
+    let v_bg_q = scale_columns(&v_bg, &k.q_g);
+    let phi_bg_q = scale_columns(&phi_bg, &k.q_g);
+    let pp = k.q_v * dt2 + mmt(&p_phi_q, &p_phi) + mmt(&p_ba_q, &p_ba);
+    let pv = k.q_v * dt + mmt(&p_phi_q, &a_dt) + mmt(&p_ba_q, &v_ba);
+    let vv = k.q_v + mmt(&v_phi_q, &a_dt) + mmt(&v_ba_q, &v_ba) + mmt(&v_bg_q, &v_bg);
+    let vf = v_phi_q + mmt(&v_bg_q, &phi_bg);
+    let ff = k.q_phi + weighted_gram(&phi_bg, &k.q_g);
+    let s = half * dt;
+    Ok(StepBlocks {
+        dt,
+        p_phi,
+        p_ba,
+        v_phi: a_dt,
+        v_ba,
+        v_bg,
+        phi_bg,
+        diag_a,
+        diag_g,
+        // Exactly symmetric: the diagonal blocks from their own symmetric parts.
+        q_pp: sym(&(pp * s)),
+        q_pv: pv * s,
+        q_pf: p_phi_q * s,
+        q_pa: scale_columns(&p_ba_q, &diag_a) * s,
+        q_vv: sym(&((vv + k.q_v) * s)),
+        q_vf: vf * s,
+        q_va: scale_columns(&v_ba_q, &diag_a) * s,
+        q_vg: scale_columns(&v_bg_q, &diag_g) * s,
+        q_ff: sym(&((ff + k.q_phi) * s)),
+        q_fg: scale_columns(&phi_bg_q, &diag_g) * s,
+        q_aa: (diag_a.component_mul(&k.q_a).component_mul(&diag_a) + k.q_a) * s,
+        q_gg: (diag_g.component_mul(&k.q_g).component_mul(&diag_g) + k.q_g) * s,
+    })
+}
+
+fn discrete<T: RealField + Copy>(
+    second: bool,
+    lin: &Linearisation<T>,
+    noise: &ImuNoise<T>,
+    phi: &mut SMatrix<T, N, N>,
+    q: &mut SMatrix<T, N, N>,
+) -> Result<(), ErrorModelError> {
+    let k = step_blocks(second, lin, noise)?;
+    let (p, v, f, ba, bg) = (0, 3, 6, 9, 12);
     // Slice fills (nalgebra's element iterators are much slower for 225 entries).
     phi.as_mut_slice().fill(T::zero());
     for i in 0..N {
         phi[(i, i)] = T::one();
     }
     for i in 0..3 {
-        phi[(p + i, v + i)] = dt;
+        phi[(p + i, v + i)] = k.dt;
     }
-    write(phi, p, f, &p_phi);
-    write(phi, p, ba, &p_ba);
-    write(phi, v, f, &a_dt);
-    write(phi, v, ba, &v_ba);
-    write(phi, v, bg, &v_bg);
-    write(phi, f, bg, &phi_bg);
-    write_diagonal(phi, ba, &diag_a);
-    write_diagonal(phi, bg, &diag_g);
+    write(phi, p, f, &k.p_phi);
+    write(phi, p, ba, &k.p_ba);
+    write(phi, v, f, &k.v_phi);
+    write(phi, v, ba, &k.v_ba);
+    write(phi, v, bg, &k.v_bg);
+    write(phi, f, bg, &k.phi_bg);
+    write_diagonal(phi, ba, &k.diag_a);
+    write_diagonal(phi, bg, &k.diag_g);
 
     q.as_mut_slice().fill(T::zero());
-    if second {
-        // Φ Q_c Φᵀ over the block columns v, φ, b_a, b_g (module documentation).
-        let dt2 = dt * dt;
-        let p_phi_q = mm(&p_phi, &k.q_phi); // Φ_pφ Q_φ
-        let v_phi_q = mm(&a_dt, &k.q_phi); // Φ_vφ Q_φ
-        let p_ba_q = scale_columns(&p_ba, &k.q_a); // Φ_p,ba q_a
-        let v_ba_q = scale_columns(&v_ba, &k.q_a);
-        let v_bg_q = scale_columns(&v_bg, &k.q_g);
-        let phi_bg_q = scale_columns(&phi_bg, &k.q_g);
-        let pp = k.q_v * dt2 + mmt(&p_phi_q, &p_phi) + mmt(&p_ba_q, &p_ba);
-        let pv = k.q_v * dt + mmt(&p_phi_q, &a_dt) + mmt(&p_ba_q, &v_ba);
-        let vv = k.q_v + mmt(&v_phi_q, &a_dt) + mmt(&v_ba_q, &v_ba) + mmt(&v_bg_q, &v_bg);
-        let vf = v_phi_q + mmt(&v_bg_q, &phi_bg);
-        let ff = k.q_phi + weighted_gram(&phi_bg, &k.q_g);
-        // ½(Φ Q_c Φᵀ + Q_c)Δt: the Q_c terms are Q_v (v,v), Q_φ (φ,φ), the bias PSDs.
-        let s = half * dt;
-        write(q, p, p, &(pp * s));
-        write(q, p, v, &(pv * s));
-        write(q, v, p, &(pv.transpose() * s));
-        write(q, p, f, &(p_phi_q * s));
-        write(q, f, p, &(p_phi_q.transpose() * s));
-        let p_ba_d = scale_columns(&p_ba_q, &diag_a) * s;
-        write(q, p, ba, &p_ba_d);
-        write(q, ba, p, &p_ba_d.transpose());
-        write(q, v, v, &((vv + k.q_v) * s));
-        write(q, v, f, &(vf * s));
-        write(q, f, v, &(vf.transpose() * s));
-        let v_ba_d = scale_columns(&v_ba_q, &diag_a) * s;
-        write(q, v, ba, &v_ba_d);
-        write(q, ba, v, &v_ba_d.transpose());
-        let v_bg_d = scale_columns(&v_bg_q, &diag_g) * s;
-        write(q, v, bg, &v_bg_d);
-        write(q, bg, v, &v_bg_d.transpose());
-        write(q, f, f, &((ff + k.q_phi) * s));
-        let f_bg_d = scale_columns(&phi_bg_q, &diag_g) * s;
-        write(q, f, bg, &f_bg_d);
-        write(q, bg, f, &f_bg_d.transpose());
-        let qa = (diag_a.component_mul(&k.q_a).component_mul(&diag_a) + k.q_a) * s;
-        let qg = (diag_g.component_mul(&k.q_g).component_mul(&diag_g) + k.q_g) * s;
-        write_diagonal(q, ba, &qa);
-        write_diagonal(q, bg, &qg);
-        // Exactly symmetric: the diagonal blocks from their own symmetric parts.
-        for r in [p, v, f] {
-            let blk = q.fixed_view::<3, 3>(r, r).into_owned();
-            write(q, r, r, &((blk + blk.transpose()) * half));
-        }
-    } else {
-        write(q, v, v, &(k.q_v * dt));
-        write(q, f, f, &(k.q_phi * dt));
-        write_diagonal(q, ba, &(k.q_a * dt));
-        write_diagonal(q, bg, &(k.q_g * dt));
-        for r in [v, f] {
-            let blk = q.fixed_view::<3, 3>(r, r).into_owned();
-            write(q, r, r, &((blk + blk.transpose()) * half));
+    for (r, c, blk) in [
+        (p, p, &k.q_pp),
+        (p, v, &k.q_pv),
+        (p, f, &k.q_pf),
+        (p, ba, &k.q_pa),
+        (v, v, &k.q_vv),
+        (v, f, &k.q_vf),
+        (v, ba, &k.q_va),
+        (v, bg, &k.q_vg),
+        (f, f, &k.q_ff),
+        (f, bg, &k.q_fg),
+    ] {
+        write(q, r, c, blk);
+        if r != c {
+            write(q, c, r, &blk.transpose());
         }
     }
+    write_diagonal(q, ba, &k.q_aa);
+    write_diagonal(q, bg, &k.q_gg);
     Ok(())
+}
+
+/// `Φ P Φᵀ + Q_d` of the low-cost step from `lin` written straight from the blocks
+/// of Φ and Q_d, without forming either (module documentation, "The fused step"), or
+/// `None` for Van Loan. Validates like [`low_cost_discrete_into`].
+pub(crate) fn low_cost_fused_step<T: RealField + Copy>(
+    method: Discretisation,
+    lin: &Linearisation<T>,
+    noise: &ImuNoise<T>,
+    p: &SMatrix<T, N, N>,
+) -> Result<Option<SMatrix<T, N, N>>, ErrorModelError> {
+    let second = match method {
+        Discretisation::FirstOrder => false,
+        Discretisation::SecondOrder => true,
+        Discretisation::VanLoan => return Ok(None),
+    };
+    let k = step_blocks(second, lin, noise)?;
+    Ok(Some(fused_kernel(&k, p)))
+}
+
+/// `D M` for a diagonal D.
+#[inline(always)]
+fn scale_rows<T: RealField + Copy>(d: &Vector3<T>, m: &Matrix3<T>) -> Matrix3<T> {
+    Matrix3::from_fn(|i, j| d[i] * m[(i, j)])
+}
+
+/// The fused kernel: `T = Φ P` by block rows (rows δp and δv in full, row φ from its
+/// block column on, the bias rows diagonal scalings), then the upper blocks of
+/// `Y = T Φᵀ`, mirrored, plus Q_d. Φ's identity blocks cost no products, so 39 3×3
+/// products remain.
+fn fused_kernel<T: RealField + Copy>(k: &StepBlocks<T>, p: &SMatrix<T, N, N>) -> SMatrix<T, N, N> {
+    let b = |i: usize, j: usize| -> Matrix3<T> { p.fixed_view::<3, 3>(3 * i, 3 * j).into_owned() };
+    let dt = k.dt;
+    // Rows δp, δv of T = Φ P: T_pj = P_pj + Δt P_vj + Φ_pφ P_φj + Φ_p,ba P_aj,
+    // T_vj = P_vj + Φ_vφ P_φj + Φ_v,ba P_aj + Φ_v,bg P_gj.
+    let mut tp = [Matrix3::zeros(); 5];
+    let mut tv = [Matrix3::zeros(); 5];
+    for j in 0..5 {
+        let (pv, pf, pa, pg) = (b(1, j), b(2, j), b(3, j), b(4, j));
+        tp[j] = b(0, j) + pv * dt + mm(&k.p_phi, &pf) + mm(&k.p_ba, &pa);
+        tv[j] = pv + mm(&k.v_phi, &pf) + mm(&k.v_ba, &pa) + mm(&k.v_bg, &pg);
+    }
+    // Row φ from block column φ: T_φj = P_φj + Φ_φ,bg P_gj; the bias rows D P.
+    let p_gg = b(4, 4);
+    let t_ff = b(2, 2) + mm(&k.phi_bg, &b(4, 2));
+    let t_fa = b(2, 3) + mm(&k.phi_bg, &b(4, 3));
+    let t_fg = b(2, 4) + mm(&k.phi_bg, &p_gg);
+    let t_aa = scale_rows(&k.diag_a, &b(3, 3));
+    let t_ag = scale_rows(&k.diag_a, &b(3, 4));
+    let t_gg = scale_rows(&k.diag_g, &p_gg);
+
+    // Upper blocks of Y = T Φᵀ: Y_ip = T_ip + Δt T_iv + T_iφ Φ_pφᵀ + T_ia Φ_p,baᵀ,
+    // Y_iv = T_iv + T_iφ Φ_vφᵀ + T_ia Φ_v,baᵀ + T_ig Φ_v,bgᵀ, Y_iφ = T_iφ + T_ig Φ_φ,bgᵀ,
+    // Y_ia = T_ia D_a, Y_ig = T_ig D_g.
+    let y_pp = tp[0] + tp[1] * dt + mmt(&tp[2], &k.p_phi) + mmt(&tp[3], &k.p_ba);
+    let y_pv = tp[1] + mmt(&tp[2], &k.v_phi) + mmt(&tp[3], &k.v_ba) + mmt(&tp[4], &k.v_bg);
+    let y_vv = tv[1] + mmt(&tv[2], &k.v_phi) + mmt(&tv[3], &k.v_ba) + mmt(&tv[4], &k.v_bg);
+    let y_pf = tp[2] + mmt(&tp[4], &k.phi_bg);
+    let y_vf = tv[2] + mmt(&tv[4], &k.phi_bg);
+    let y_ff = t_ff + mmt(&t_fg, &k.phi_bg);
+    let diag = |d: &Vector3<T>| Matrix3::from_diagonal(d);
+    let z = Matrix3::zeros();
+    // Block (i, j), i ≤ j, of Y + Q_d.
+    let upper: [[Matrix3<T>; 5]; 5] = [
+        [
+            y_pp + k.q_pp,
+            y_pv + k.q_pv,
+            y_pf + k.q_pf,
+            scale_columns(&tp[3], &k.diag_a) + k.q_pa,
+            scale_columns(&tp[4], &k.diag_g),
+        ],
+        [
+            z,
+            y_vv + k.q_vv,
+            y_vf + k.q_vf,
+            scale_columns(&tv[3], &k.diag_a) + k.q_va,
+            scale_columns(&tv[4], &k.diag_g) + k.q_vg,
+        ],
+        [
+            z,
+            z,
+            y_ff + k.q_ff,
+            scale_columns(&t_fa, &k.diag_a),
+            scale_columns(&t_fg, &k.diag_g) + k.q_fg,
+        ],
+        [
+            z,
+            z,
+            z,
+            scale_columns(&t_aa, &k.diag_a) + diag(&k.q_aa),
+            scale_columns(&t_ag, &k.diag_g),
+        ],
+        [z, z, z, z, scale_columns(&t_gg, &k.diag_g) + diag(&k.q_gg)],
+    ];
+    let mut out = SMatrix::<T, N, N>::zeros();
+    for (i, row) in upper.iter().enumerate() {
+        for (j, v) in row.iter().enumerate().skip(i) {
+            if i == j {
+                // The upper triangle, mirrored: exactly symmetric.
+                for c in 0..3 {
+                    for r in 0..=c {
+                        out[(3 * i + r, 3 * j + c)] = v[(r, c)];
+                        out[(3 * j + c, 3 * i + r)] = v[(r, c)];
+                    }
+                }
+            } else {
+                out.fixed_view_mut::<3, 3>(3 * i, 3 * j).copy_from(v);
+                out.fixed_view_mut::<3, 3>(3 * j, 3 * i).copy_from(&v.transpose());
+            }
+        }
+    }
+    out
 }
 
 /// The dense column ranges of each 3-block row of the low-cost pattern (module

@@ -572,6 +572,29 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> ProcessModel<T, 15> for PhiAngle
         });
         Ok(step)
     }
+
+    /// The low-cost terms with the first- or second-order discretisation: `Φ P Φᵀ +
+    /// Q_d` straight from the blocks of Φ and Q_d (`low_cost.rs`, "The fused step"),
+    /// from the same linearisation and blocks as [`discretise`](Self::discretise);
+    /// `None` for the full terms and for Van Loan.
+    fn fused_covariance_step(
+        &self,
+        x: &InsState<T>,
+        u: &U,
+        dt: T,
+        p: &SMatrix<T, 15, 15>,
+    ) -> Result<Option<SMatrix<T, 15, 15>>, ModelError> {
+        if self.terms != ErrorModelTerms::LowCost || self.discretisation == Discretisation::VanLoan {
+            return Ok(None);
+        }
+        let lin = self.linearise(x, u, dt)?;
+        Ok(low_cost::low_cost_fused_step(
+            self.discretisation,
+            &lin,
+            &self.noise,
+            p,
+        )?)
+    }
 }
 
 #[cfg(test)]
