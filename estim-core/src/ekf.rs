@@ -238,7 +238,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
             low_rank_update_mut(&mut p_post, &w, &k.transpose());
         }
         let (x_new, p_new) = inject(x_prior, &delta, p_post, self.config.reset);
-        self.belief.commit(x_new, p_new)?;
+        self.belief.commit(x_new, &p_new)?;
         self.report_update(&outcome);
         Ok(outcome)
     }
@@ -304,10 +304,11 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         check_dt(dt, model.max_dt())?;
         let x = self.belief.state();
         if !self.observer.wants_transition() && !self.observer.wants_cross_covariance() {
-            if let Some(mut p_new) = model.fused_covariance_step(x, u, dt, self.belief.covariance())? {
+            let mut p_new = SMatrix::<T, N, N>::zeros();
+            if model.fused_covariance_step(x, u, dt, self.belief.covariance(), &mut p_new)? {
                 let x_new = model.propagate(x, u, dt)?;
                 symmetrize_mut(&mut p_new);
-                self.belief.commit(x_new, p_new)?;
+                self.belief.commit(x_new, &p_new)?;
                 self.observer.on_predict(&PredictRecord {
                     dt,
                     belief: &self.belief,
@@ -338,7 +339,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
             .observer
             .wants_cross_covariance()
             .then(|| self.belief.covariance() * phi.transpose());
-        self.belief.commit(x_new, p_new)?;
+        self.belief.commit(x_new, &p_new)?;
         self.observer.on_predict(&PredictRecord {
             dt,
             belief: &self.belief,

@@ -47,13 +47,13 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize> Belief<T, S, N> {
     }
 
     /// Replace the belief only if the new one passes the cheap post-step checks.
-    pub(crate) fn commit(&mut self, x: S, p: SMatrix<T, N, N>) -> Result<(), FilterError> {
+    pub(crate) fn commit(&mut self, x: S, p: &SMatrix<T, N, N>) -> Result<(), FilterError> {
         if !x.is_finite() {
             return Err(FilterError::NonFinite("state after step"));
         }
-        sanity_check_covariance(&p, "P after step")?;
+        sanity_check_covariance(p, "P after step")?;
         self.x = x;
-        self.p = p;
+        self.p = *p;
         Ok(())
     }
 }

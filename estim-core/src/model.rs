@@ -126,7 +126,8 @@ pub trait ProcessModel<T: RealField + Copy, const N: usize> {
 
     /// A fused covariance step: `Φ P Φᵀ + Q_d` of the step from `x` over `u`, `dt`,
     /// computed from the model's own block structure without forming Φ and Q_d as
-    /// N×N matrices; `Ok(None)` (the default) when the model has none.
+    /// N×N matrices, written into every entry of `out`; `Ok(false)` (the default),
+    /// `out` untouched, when the model has none.
     ///
     /// The EKF takes it when its observer needs neither Φ nor the cross-covariance
     /// ([`Observer::wants_transition`](crate::Observer::wants_transition),
@@ -140,9 +141,10 @@ pub trait ProcessModel<T: RealField + Copy, const N: usize> {
         u: &Self::Input,
         dt: T,
         p: &SMatrix<T, N, N>,
-    ) -> Result<Option<SMatrix<T, N, N>>, ModelError> {
-        let _ = (x, u, dt, p);
-        Ok(None)
+        out: &mut SMatrix<T, N, N>,
+    ) -> Result<bool, ModelError> {
+        let _ = (x, u, dt, p, out);
+        Ok(false)
     }
 }
 

@@ -344,7 +344,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
             let delta = &k * &outcome.innovation;
             let p_post = p - &k * &outcome.innovation_covariance * k.transpose();
             let (x_new, p_new) = inject(x, &delta, p_post, self.config.reset);
-            self.belief.commit(x_new, p_new)?;
+            self.belief.commit(x_new, &p_new)?;
         }
         report_update(&mut self.observer, &self.belief, &outcome);
         Ok(outcome)
@@ -379,7 +379,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         P: ProcessModel<T, N, State = S>,
     {
         let (x, p, cross) = self.step_prediction(model, u, dt)?;
-        self.belief.commit(x, p)?;
+        self.belief.commit(x, &p)?;
         let wants = self.observer.wants_cross_covariance();
         self.observer.on_predict(&PredictRecord {
             dt,

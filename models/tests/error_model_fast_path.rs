@@ -181,19 +181,23 @@ proptest! {
         for method in [Discretisation::FirstOrder, Discretisation::SecondOrder] {
             let m = base.with_discretisation(method);
             let (phi, q) = m.discrete(&x, &u, dt).unwrap();
-            let fused = m.fused_covariance_step(&x, &u, dt, &p).unwrap().expect("low-cost model fuses");
+            let mut fused = M15::repeat(f64::NAN);
+            prop_assert!(m.fused_covariance_step(&x, &u, dt, &p, &mut fused).unwrap(), "low-cost model fuses");
             assert_close(&fused, &dense_covariance_step(&p, &phi, &q), 1e-12, "fused")?;
             prop_assert_eq!(fused, fused.transpose());
             let inc = ImuIncrements::from_interval(&u, dt);
             let mi = m.with_input::<ImuIncrements<f64>>();
             let (phi, q) = mi.discrete(&x, &inc, dt).unwrap();
-            let fused = mi.fused_covariance_step(&x, &inc, dt, &p).unwrap().expect("fuses");
+            let mut fused = M15::repeat(f64::NAN);
+            prop_assert!(mi.fused_covariance_step(&x, &inc, dt, &p, &mut fused).unwrap(), "fuses");
             assert_close(&fused, &dense_covariance_step(&p, &phi, &q), 1e-12, "fused (increments)")?;
         }
         let van_loan = base.with_discretisation(Discretisation::VanLoan);
-        prop_assert!(van_loan.fused_covariance_step(&x, &u, dt, &p).unwrap().is_none());
+        let mut out = M15::zeros();
+        prop_assert!(!van_loan.fused_covariance_step(&x, &u, dt, &p, &mut out).unwrap());
         let full = PhiAngleModel::full(estim_models::GravityModel::Wgs84, noise).unwrap();
-        prop_assert!(full.fused_covariance_step(&x, &u, dt, &p).unwrap().is_none());
+        prop_assert!(!full.fused_covariance_step(&x, &u, dt, &p, &mut out).unwrap());
+        prop_assert_eq!(out, M15::zeros());
     }
 
     /// A Φ outside the pattern (a random dense one, or the low-cost one with one

@@ -51,8 +51,8 @@
 //! blocks give `Φ P Φᵀ + Q_d` directly: `T = Φ P` by block rows (`T_p• = P_p• + Δt
 //! P_v• + Φ_pφ P_φ• + Φ_p,ba P_a•`, `T_v• = P_v• + Φ_vφ P_φ• + Φ_v,ba P_a• + Φ_v,bg
 //! P_g•`, `T_φ• = P_φ• + Φ_φ,bg P_g•`, `T_a• = D_a P_a•`, `T_g• = D_g P_g•`), then the
-//! upper blocks of `T Φᵀ` the same way, mirrored, plus the Q_d blocks: 39 3×3 products
-//! (about 1.05·10³ multiply–adds), no 15×15 Φ or Q_d written, read or checked.
+//! upper blocks of `T Φᵀ` the same way, mirrored, plus the Q_d blocks: 36 3×3 products
+//! (about 0.97·10³ multiply–adds), no 15×15 Φ or Q_d written, read or checked.
 
 use nalgebra::{Matrix3, RealField, SMatrix, Vector3};
 
@@ -350,21 +350,24 @@ fn discrete<T: RealField + Copy>(
 }
 
 /// `Φ P Φᵀ + Q_d` of the low-cost step from `lin` written straight from the blocks
-/// of Φ and Q_d, without forming either (module documentation, "The fused step"), or
-/// `None` for Van Loan. Validates like [`low_cost_discrete_into`].
+/// of Φ and Q_d into every entry of `out`, without forming either (module
+/// documentation, "The fused step"); `Ok(false)`, `out` untouched, for Van Loan.
+/// Validates like [`low_cost_discrete_into`].
 pub(crate) fn low_cost_fused_step<T: RealField + Copy>(
     method: Discretisation,
     lin: &Linearisation<T>,
     noise: &ImuNoise<T>,
     p: &SMatrix<T, N, N>,
-) -> Result<Option<SMatrix<T, N, N>>, ErrorModelError> {
+    out: &mut SMatrix<T, N, N>,
+) -> Result<bool, ErrorModelError> {
     let second = match method {
         Discretisation::FirstOrder => false,
         Discretisation::SecondOrder => true,
-        Discretisation::VanLoan => return Ok(None),
+        Discretisation::VanLoan => return Ok(false),
     };
     let k = step_blocks(second, lin, noise)?;
-    Ok(Some(fused_kernel(&k, p)))
+    fused_kernel(&k, p, out);
+    Ok(true)
 }
 
 /// `D M` for a diagonal D.
@@ -375,19 +378,22 @@ fn scale_rows<T: RealField + Copy>(d: &Vector3<T>, m: &Matrix3<T>) -> Matrix3<T>
 
 /// The fused kernel: `T = Φ P` by block rows (rows δp and δv in full, row φ from its
 /// block column on, the bias rows diagonal scalings), then the upper blocks of
-/// `Y = T Φᵀ`, mirrored, plus Q_d. Φ's identity blocks cost no products, so 39 3×3
-/// products remain.
-fn fused_kernel<T: RealField + Copy>(k: &StepBlocks<T>, p: &SMatrix<T, N, N>) -> SMatrix<T, N, N> {
+/// `Y = T Φᵀ`, mirrored, plus Q_d. Φ's identity blocks cost no products, and `T_vp` is
+/// not needed, so 36 3×3 products remain.
+fn fused_kernel<T: RealField + Copy>(k: &StepBlocks<T>, p: &SMatrix<T, N, N>, out: &mut SMatrix<T, N, N>) {
     let b = |i: usize, j: usize| -> Matrix3<T> { p.fixed_view::<3, 3>(3 * i, 3 * j).into_owned() };
     let dt = k.dt;
     // Rows δp, δv of T = Φ P: T_pj = P_pj + Δt P_vj + Φ_pφ P_φj + Φ_p,ba P_aj,
-    // T_vj = P_vj + Φ_vφ P_φj + Φ_v,ba P_aj + Φ_v,bg P_gj.
+    // T_vj = P_vj + Φ_vφ P_φj + Φ_v,ba P_aj + Φ_v,bg P_gj (j ≥ 1: the upper blocks of
+    // Y do not use T_vp).
     let mut tp = [Matrix3::zeros(); 5];
     let mut tv = [Matrix3::zeros(); 5];
     for j in 0..5 {
-        let (pv, pf, pa, pg) = (b(1, j), b(2, j), b(3, j), b(4, j));
+        let (pv, pf, pa) = (b(1, j), b(2, j), b(3, j));
         tp[j] = b(0, j) + pv * dt + mm(&k.p_phi, &pf) + mm(&k.p_ba, &pa);
-        tv[j] = pv + mm(&k.v_phi, &pf) + mm(&k.v_ba, &pa) + mm(&k.v_bg, &pg);
+        if j > 0 {
+            tv[j] = pv + mm(&k.v_phi, &pf) + mm(&k.v_ba, &pa) + mm(&k.v_bg, &b(4, j));
+        }
     }
     // Row φ from block column φ: T_φj = P_φj + Φ_φ,bg P_gj; the bias rows D P.
     let p_gg = b(4, 4);
@@ -441,7 +447,7 @@ fn fused_kernel<T: RealField + Copy>(k: &StepBlocks<T>, p: &SMatrix<T, N, N>) ->
         ],
         [z, z, z, z, scale_columns(&t_gg, &k.diag_g) + diag(&k.q_gg)],
     ];
-    let mut out = SMatrix::<T, N, N>::zeros();
+    // Every entry of `out` is written: the upper blocks and their mirror images.
     for (i, row) in upper.iter().enumerate() {
         for (j, v) in row.iter().enumerate().skip(i) {
             if i == j {
@@ -458,7 +464,6 @@ fn fused_kernel<T: RealField + Copy>(k: &StepBlocks<T>, p: &SMatrix<T, N, N>) ->
             }
         }
     }
-    out
 }
 
 /// The dense column ranges of each 3-block row of the low-cost pattern (module

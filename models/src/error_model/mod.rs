@@ -576,16 +576,17 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> ProcessModel<T, 15> for PhiAngle
     /// The low-cost terms with the first- or second-order discretisation: `Φ P Φᵀ +
     /// Q_d` straight from the blocks of Φ and Q_d (`low_cost.rs`, "The fused step"),
     /// from the same linearisation and blocks as [`discretise`](Self::discretise);
-    /// `None` for the full terms and for Van Loan.
+    /// `false` for the full terms and for Van Loan.
     fn fused_covariance_step(
         &self,
         x: &InsState<T>,
         u: &U,
         dt: T,
         p: &SMatrix<T, 15, 15>,
-    ) -> Result<Option<SMatrix<T, 15, 15>>, ModelError> {
+        out: &mut SMatrix<T, 15, 15>,
+    ) -> Result<bool, ModelError> {
         if self.terms != ErrorModelTerms::LowCost || self.discretisation == Discretisation::VanLoan {
-            return Ok(None);
+            return Ok(false);
         }
         let lin = self.linearise(x, u, dt)?;
         Ok(low_cost::low_cost_fused_step(
@@ -593,6 +594,7 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> ProcessModel<T, 15> for PhiAngle
             &lin,
             &self.noise,
             p,
+            out,
         )?)
     }
 }
