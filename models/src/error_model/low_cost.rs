@@ -124,6 +124,16 @@ fn write_diagonal<T: RealField + Copy>(out: &mut SMatrix<T, N, N>, r: usize, d: 
     }
 }
 
+/// `Some(true)` for the second-order closed form, `Some(false)` for the first order,
+/// `None` for Van Loan (no block-wise closed form).
+fn second_order(method: Discretisation) -> Option<bool> {
+    match method {
+        Discretisation::FirstOrder => Some(false),
+        Discretisation::SecondOrder => Some(true),
+        Discretisation::VanLoan => None,
+    }
+}
+
 /// Φ and Q_d of the low-cost model by [`Discretisation::FirstOrder`] or
 /// [`Discretisation::SecondOrder`] (module documentation); `None` for Van Loan (the
 /// caller then takes the dense exponential). Validates like
@@ -138,10 +148,8 @@ pub(crate) fn low_cost_discrete_into<T: RealField + Copy>(
     phi: &mut SMatrix<T, N, N>,
     q: &mut SMatrix<T, N, N>,
 ) -> Result<bool, ErrorModelError> {
-    let second = match method {
-        Discretisation::FirstOrder => false,
-        Discretisation::SecondOrder => true,
-        Discretisation::VanLoan => return Ok(false),
+    let Some(second) = second_order(method) else {
+        return Ok(false);
     };
     discrete(second, lin, noise, phi, q)?;
     Ok(true)
@@ -360,10 +368,8 @@ pub(crate) fn low_cost_fused_step<T: RealField + Copy>(
     p: &SMatrix<T, N, N>,
     out: &mut SMatrix<T, N, N>,
 ) -> Result<bool, ErrorModelError> {
-    let second = match method {
-        Discretisation::FirstOrder => false,
-        Discretisation::SecondOrder => true,
-        Discretisation::VanLoan => return Ok(false),
+    let Some(second) = second_order(method) else {
+        return Ok(false);
     };
     let k = step_blocks(second, lin, noise)?;
     fused_kernel(&k, p, out);
