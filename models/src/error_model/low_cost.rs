@@ -54,6 +54,7 @@
 //! upper blocks of `T Φᵀ` the same way, mirrored, plus the Q_d blocks: 36 3×3 products
 //! (about 0.97·10³ multiply–adds), no 15×15 Φ or Q_d written, read or checked.
 
+use estim_core::linalg::symmetrize;
 use nalgebra::{Matrix3, RealField, SMatrix, Vector3};
 
 use super::covariance::structured_covariance_step;
@@ -187,11 +188,6 @@ struct StepBlocks<T: RealField + Copy> {
     q_gg: Vector3<T>,
 }
 
-/// `(M + Mᵀ) / 2`.
-fn sym<T: RealField + Copy>(m: &Matrix3<T>) -> Matrix3<T> {
-    (m + m.transpose()) * nalgebra::convert::<f64, T>(0.5)
-}
-
 /// The blocks of one step, validated like [`discretise`](super::discretise): `dt`
 /// positive and finite, the blocks of F and Q_c finite. The noise model was validated
 /// when the model was built (its fields are private).
@@ -248,11 +244,11 @@ fn step_blocks<T: RealField + Copy>(
             q_pv: z,
             q_pf: z,
             q_pa: z,
-            q_vv: sym(&(k.q_v * dt)),
+            q_vv: symmetrize(&(k.q_v * dt)),
             q_vf: z,
             q_va: z,
             q_vg: z,
-            q_ff: sym(&(k.q_phi * dt)),
+            q_ff: symmetrize(&(k.q_phi * dt)),
             q_fg: z,
             q_aa: k.q_a * dt,
             q_gg: k.q_g * dt,
@@ -293,15 +289,15 @@ fn step_blocks<T: RealField + Copy>(
         diag_a,
         diag_g,
         // Exactly symmetric: the diagonal blocks from their own symmetric parts.
-        q_pp: sym(&(pp * s)),
+        q_pp: symmetrize(&(pp * s)),
         q_pv: pv * s,
         q_pf: p_phi_q * s,
         q_pa: scale_columns(&p_ba_q, &diag_a) * s,
-        q_vv: sym(&((vv + k.q_v) * s)),
+        q_vv: symmetrize(&((vv + k.q_v) * s)),
         q_vf: vf * s,
         q_va: scale_columns(&v_ba_q, &diag_a) * s,
         q_vg: scale_columns(&v_bg_q, &diag_g) * s,
-        q_ff: sym(&((ff + k.q_phi) * s)),
+        q_ff: symmetrize(&((ff + k.q_phi) * s)),
         q_fg: scale_columns(&phi_bg_q, &diag_g) * s,
         q_aa: (diag_a.component_mul(&k.q_a).component_mul(&diag_a) + k.q_a) * s,
         q_gg: (diag_g.component_mul(&k.q_g).component_mul(&diag_g) + k.q_g) * s,
