@@ -23,13 +23,13 @@
 //!
 //! **Structure.** With H declared a selection or a column block
 //! ([`Structure`](crate::Structure)), `H P`, `P Hᵀ` and `H δ` become row/column
-//! selections (O(N·M)). The Joseph form is evaluated as `A = P − K (H P)`,
-//! `P⁺ = A − (A Hᵀ − K R) Kᵀ` (= `A − (A Hᵀ) Kᵀ + K R Kᵀ`, exact for any gain; A Hᵀ
-//! formed from A, which keeps the Joseph form's accuracy when R ≪ H P Hᵀ), two rank-M
-//! column updates so that no N×N×N product remains (O(N²·M) instead of O(N³)); the
-//! standard form is the first update alone. `K = (S⁻¹ H P)ᵀ` by Cholesky solves. The
-//! dense path uses the same association, so structured and dense
-//! updates agree to rounding.
+//! selections (O(N·M)). `K = P Hᵀ S⁻¹` with S⁻¹ from the Cholesky factor of S. The
+//! Joseph form is evaluated as `P⁺ = A − W Kᵀ` with `A = P − K (H P)` and
+//! `W = A Hᵀ − K R` (= `A − (A Hᵀ) Kᵀ + K R Kᵀ`, exact for any gain), `A Hᵀ = P Hᵀ −
+//! K (H P Hᵀ)`; the standard form is `A`. Either is formed on the upper triangle only,
+//! by rank-M column updates (no N×N×N product: O(N²·M) instead of O(N³)), and mirrored,
+//! so P⁺ is exactly symmetric before the reset. The dense path uses the same
+//! association, so structured and dense updates agree to rounding.
 use nalgebra::allocator::Allocator;
 use nalgebra::{Const, DefaultAllocator, Dim, OMatrix, RealField, SMatrix, SVector};
 
@@ -39,7 +39,7 @@ use crate::estimator::{
     check_dt, check_noise, inject, Belief, DynUpdateOutcome, Estimator, Outcome, UpdateOutcome,
 };
 use crate::gate::Gate;
-use crate::linalg::{all_finite, low_rank_update_mut, symmetrize_mut};
+use crate::linalg::{all_finite, symmetric_update_mut, symmetrize_mut};
 use crate::manifold::Manifold;
 use crate::model::{MeasurementModel, ProcessModel};
 use crate::observer::{Observer, PredictRecord, UpdateRecord};
@@ -51,8 +51,8 @@ pub enum CovarianceForm {
     /// `(I − KH) P (I − KH)ᵀ + K R Kᵀ`: PSD by construction, valid for any gain.
     #[default]
     Joseph,
-    /// `(I − KH) P`: cheaper, exact only at the optimal gain; loses symmetry and
-    /// positive definiteness first when `R ≪ H P Hᵀ`.
+    /// `(I − KH) P`: cheaper, exact only at the optimal gain (the engine's own gain,
+    /// rounded); not PSD by construction.
     Standard,
 }
 
@@ -189,7 +189,8 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
             let r = src.noise(&x_i)?;
             let p_ht: OMatrix<T, Const<N>, Src::D> = op.mul_ht::<Const<N>>(p); // P Hᵀ, N×M
             let hp = p_ht.transpose(); // H P (P symmetric)
-            let s = symmetrize_d(&(op.mul_ht::<Src::D>(&hp) + &r));
+            let hph = op.mul_ht::<Src::D>(&hp); // H P Hᵀ
+            let s = symmetrize_d(&(&hph + &r));
             let chol = cholesky_of(s.clone(), "S")?;
             if it == 0 {
                 let nis = nis_of(&chol, &nu)?;
@@ -208,8 +209,9 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
                 }
                 outcome = Some(o);
             }
-            // K = P Hᵀ S⁻¹ = (S⁻¹ H P)ᵀ
-            let k: OMatrix<T, Const<N>, Src::D> = chol.solve(&hp).transpose();
+            // K = P Hᵀ S⁻¹, with the M×M S⁻¹ from the Cholesky factor (M solves of
+            // length M instead of N).
+            let k: OMatrix<T, Const<N>, Src::D> = &p_ht * chol.inverse();
             let delta_new = &k * (nu + op.mul_vec(&delta));
             let change = (delta_new - delta).norm();
             delta = delta_new;
@@ -219,24 +221,34 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
             // The first test only saves the unused relinearisation point of a last
             // iteration (the loop range ends there anyway): a mutant of it is equivalent.
             let done = it + 1 == self.config.max_iterations || change <= self.config.tolerance;
-            last = Some((k, op, r, hp));
+            last = Some((k, r, hp, p_ht, hph));
             if done {
                 break;
             }
             x_i = x_prior.boxplus(&delta);
         }
-        let (Some(outcome), Some((k, op, r, hp))) = (outcome, last) else {
+        let (Some(outcome), Some((k, r, hp, p_ht, hph))) = (outcome, last) else {
             return Err(FilterError::Config("max_iterations must be at least 1".into()));
         };
-        // A = (I − K H) P = P − K (H P), a rank-M column update of a copy of P.
+        // Joseph: A (I − K H)ᵀ + K R Kᵀ = A − W Kᵀ with A = P − K (H P) and
+        // W = A Hᵀ − K R, where A Hᵀ = P Hᵀ − K (H P Hᵀ), subtracted term by term in the
+        // order that forms A (for a selection H these are A's selected columns, to the
+        // bit).
+        let w = (self.config.covariance_form == CovarianceForm::Joseph).then(|| {
+            let mut a_ht = p_ht;
+            for j in 0..k.ncols() {
+                for c in 0..a_ht.ncols() {
+                    let b = hph[(j, c)];
+                    for i in 0..N {
+                        a_ht[(i, c)] -= k[(i, j)] * b;
+                    }
+                }
+            }
+            a_ht - &k * &r
+        });
+        // P − K (H P) [− W Kᵀ] on the upper triangle of a copy of P, mirrored.
         let mut p_post = *p;
-        low_rank_update_mut(&mut p_post, &k, &hp);
-        if self.config.covariance_form == CovarianceForm::Joseph {
-            // A (I − K H)ᵀ + K R Kᵀ = A − W Kᵀ, W = A Hᵀ − K R: A Hᵀ is formed from A
-            // (not as P Hᵀ − K H P Hᵀ, a difference of large terms when R ≪ H P Hᵀ).
-            let w = op.mul_ht::<Const<N>>(&p_post) - &k * r;
-            low_rank_update_mut(&mut p_post, &w, &k.transpose());
-        }
+        symmetric_update_mut(&mut p_post, &k, &hp, w.as_ref());
         let (x_new, p_new) = inject(x_prior, &delta, p_post, self.config.reset);
         self.belief.commit(x_new, &p_new)?;
         self.report_update(&outcome);

@@ -200,6 +200,50 @@ pub fn low_rank_update_mut<T, D, const N: usize>(
     }
 }
 
+/// The covariance update `P ← P − K B − W Kᵀ` (the `W` term optional) for an N×N P,
+/// N×M K and W and an M×N B, when the exact result is symmetric (the Kalman update
+/// `P − K (H P)` at its own gain, and Joseph's `A − W Kᵀ`): the upper triangle is
+/// formed by column updates over each column's leading rows (contiguous, so the loop
+/// vectorises), then mirrored onto the lower one. About half the multiply–adds of
+/// [`low_rank_update_mut`], and the result is exactly symmetric. The upper entries are
+/// the same numbers [`low_rank_update_mut`] gives (the `K B` terms first, `m` in order).
+pub fn symmetric_update_mut<T, D, const N: usize>(
+    p: &mut SMatrix<T, N, N>,
+    k: &OMatrix<T, Const<N>, D>,
+    b: &OMatrix<T, D, Const<N>>,
+    w: Option<&OMatrix<T, Const<N>, D>>,
+) where
+    T: RealField + Copy,
+    D: Dim,
+    DefaultAllocator: Allocator<Const<N>, D> + Allocator<D, Const<N>>,
+{
+    let m = b.nrows();
+    let ks = k.as_slice();
+    for (c, col) in p.as_mut_slice().chunks_exact_mut(N.max(1)).enumerate() {
+        let upper = &mut col[..=c];
+        for j in 0..m {
+            let bj = b[(j, c)];
+            for (o, &kv) in upper.iter_mut().zip(&ks[j * N..j * N + c + 1]) {
+                *o -= kv * bj;
+            }
+        }
+        if let Some(w) = w {
+            let ws = w.as_slice();
+            for j in 0..m {
+                let kcj = ks[j * N + c];
+                for (o, &wv) in upper.iter_mut().zip(&ws[j * N..j * N + c + 1]) {
+                    *o -= wv * kcj;
+                }
+            }
+        }
+    }
+    for c in 0..N {
+        for r in 0..c {
+            p[(c, r)] = p[(r, c)];
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -215,6 +259,31 @@ mod tests {
         let mut b = a;
         symmetrize_mut(&mut b);
         assert_eq!(b, reference);
+    }
+
+    #[test]
+    fn symmetric_update_is_the_upper_triangle_of_the_full_update_mirrored() {
+        let f = |i: usize, j: usize, s: f64| ((i * 13 + j * 7) as f64 * s).sin();
+        let a = SMatrix::<f64, 6, 6>::from_fn(|i, j| f(i, j, 0.31));
+        let p = a * a.transpose();
+        let k = SMatrix::<f64, 6, 2>::from_fn(|i, j| f(i, j, 0.77));
+        let b = SMatrix::<f64, 2, 6>::from_fn(|i, j| f(i, j, 1.9));
+        let w = SMatrix::<f64, 6, 2>::from_fn(|i, j| f(i, j, 2.3));
+        for second in [false, true] {
+            let mut full = p;
+            low_rank_update_mut(&mut full, &k, &b);
+            if second {
+                low_rank_update_mut(&mut full, &w, &k.transpose());
+            }
+            let mut sym = p;
+            symmetric_update_mut(&mut sym, &k, &b, second.then_some(&w));
+            for c in 0..6 {
+                for r in 0..=c {
+                    assert_eq!(sym[(r, c)], full[(r, c)], "({r}, {c}), second term {second}");
+                    assert_eq!(sym[(c, r)], full[(r, c)], "mirror of ({r}, {c})");
+                }
+            }
+        }
     }
 
     #[test]

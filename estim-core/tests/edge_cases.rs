@@ -1,5 +1,6 @@
 //! Cases the rest of the suite does not reach, each pinning a behaviour a mutant of the
-//! engines could otherwise change unnoticed: why Joseph is the default, the relative
+//! engines could otherwise change unnoticed: the conditional variance of a precise
+//! measurement kept by both covariance forms, the relative
 //! symmetry tolerance on noise and covariance matrices, dt = 0, a known state (P = 0),
 //! the UKF's iterated manifold mean, and `set_belief`.
 
@@ -48,11 +49,12 @@ impl<const N: usize> MeasurementModel<f64, N, 1> for First<N> {
 
 /// A very precise measurement of one of two strongly correlated, very uncertain states
 /// (R ≪ H P Hᵀ; Bierman 1977, §V.3; Grewal & Andrews 2008, §6.4). The variance left in
-/// the other state is a small difference of huge numbers: the standard form
-/// `(I − K H) P` loses it (measured: 35 % off, or a covariance the engine refuses), the
-/// Joseph form keeps it to 1e-6. This is why Joseph is the default.
+/// the other state is a small difference of huge numbers. The engine forms either
+/// covariance form on the upper triangle and mirrors it, and both keep that variance to
+/// 1e-6; the standard form evaluated on the whole `(I − K H) P` and then averaged with
+/// its transpose lost it (35 % off, or a covariance the engine refused).
 #[test]
-fn joseph_keeps_the_conditional_variance_that_the_standard_form_loses() {
+fn both_covariance_forms_keep_the_conditional_variance_of_a_precise_measurement() {
     let (sigma, r, one_minus_rho, n) = (1e6f64, 1e-10, 1e-9, 20);
     let rho = 1.0 - one_minus_rho;
     let p0 = Matrix2::new(1.0, rho, rho, 1.0) * (sigma * sigma);
@@ -72,18 +74,12 @@ fn joseph_keeps_the_conditional_variance_that_the_standard_form_loses() {
         }
         Ok(ekf.covariance()[(1, 1)])
     };
-    let joseph = run(CovarianceForm::Joseph).unwrap();
-    assert!(
-        (joseph / exact - 1.0).abs() < 1e-6,
-        "Joseph: {joseph} vs exact {exact}"
-    );
-    match run(CovarianceForm::Standard) {
-        Err(FilterError::NotPositiveDefinite { .. }) => {}
-        Ok(standard) => assert!(
-            (standard / exact - 1.0).abs() > 1e-2,
-            "standard: {standard} vs exact {exact}"
-        ),
-        Err(e) => panic!("standard form: unexpected {e:?}"),
+    for form in [CovarianceForm::Joseph, CovarianceForm::Standard] {
+        let p11 = run(form).unwrap();
+        assert!(
+            (p11 / exact - 1.0).abs() < 1e-6,
+            "{form:?}: {p11} vs exact {exact}"
+        );
     }
 }
 
