@@ -89,6 +89,10 @@ impl<T: RealField + Copy, const N: usize> Manifold<T, N> for SVector<T, N> {
 /// Wrap an angle to (−π, π].
 pub fn wrap_angle<T: RealField + Copy>(a: T) -> T {
     let pi = T::pi();
+    if a > -pi && a <= pi {
+        // Already in range: the remainder below would return `a` itself.
+        return a;
+    }
     let two_pi = T::two_pi();
     let mut w = a % two_pi;
     if w > pi {

@@ -52,9 +52,13 @@ pub struct Radii<T> {
 /// R_N and R_E (m) at geodetic latitude `lat` (rad) (Groves eqs. 2.105–2.106):
 /// `R_N = a (1 − e²) / (1 − e² sin² L)^{3/2}`, `R_E = a / √(1 − e² sin² L)`.
 pub fn radii<T: RealField + Copy>(lat: T) -> Radii<T> {
+    radii_sin(lat.sin())
+}
+
+/// [`radii`] from `sin L`, for a caller that already holds it.
+pub(crate) fn radii_sin<T: RealField + Copy>(s: T) -> Radii<T> {
     let e2: T = c(WGS84_E2);
     let a: T = c(WGS84_A);
-    let s = lat.sin();
     let w2 = T::one() - e2 * s * s;
     let w = w2.sqrt();
     Radii {
@@ -70,7 +74,12 @@ pub fn radii<T: RealField + Copy>(lat: T) -> Radii<T> {
 /// Normal gravity is gravitation plus the centrifugal acceleration of the Earth's
 /// rotation, so a body at rest on the Earth senses `f_b = −C_n^b g_n`.
 pub fn somigliana<T: RealField + Copy>(lat: T) -> T {
-    let s2 = lat.sin() * lat.sin();
+    let s = lat.sin();
+    somigliana_sin2(s * s)
+}
+
+/// [`somigliana`] from `sin² L`.
+fn somigliana_sin2<T: RealField + Copy>(s2: T) -> T {
     c::<T>(GAMMA_EQUATOR) * (T::one() + c::<T>(SOMIGLIANA_K) * s2) / (T::one() - c::<T>(WGS84_E2) * s2).sqrt()
 }
 
@@ -84,16 +93,22 @@ pub fn somigliana<T: RealField + Copy>(lat: T) -> T {
 ///
 /// Valid from about −10 km to +20 km of height (a Taylor expansion in h/R₀).
 pub fn normal_gravity_n<T: RealField + Copy>(lat: T, h: T) -> Vector3<T> {
+    let (sin_lat, cos_lat) = lat.sin_cos();
+    normal_gravity_n_trig(sin_lat, cos_lat, h)
+}
+
+/// [`normal_gravity_n`] from `sin L`, `cos L` (`sin 2L = 2 sin L cos L`).
+pub(crate) fn normal_gravity_n_trig<T: RealField + Copy>(sin_lat: T, cos_lat: T, h: T) -> Vector3<T> {
     let r0: T = c(WGS84_A);
-    let s2 = lat.sin() * lat.sin();
+    let s2 = sin_lat * sin_lat;
     let omega: T = c(OMEGA_IE);
     let m = omega * omega * r0 * r0 * c::<T>(WGS84_B) / c::<T>(WGS84_GM);
     let two: T = c(2.0);
     let three: T = c(3.0);
     let f: T = c(WGS84_F);
-    let g_d = somigliana(lat)
+    let g_d = somigliana_sin2(s2)
         * (T::one() - two / r0 * (T::one() + f * (T::one() - two * s2) + m) * h + three / (r0 * r0) * h * h);
-    let g_n = c::<T>(-8.08e-9) * h * (two * lat).sin();
+    let g_n = c::<T>(-8.08e-9) * h * (two * sin_lat * cos_lat);
     Vector3::new(g_n, T::zero(), g_d)
 }
 
@@ -117,14 +132,28 @@ impl<T: RealField + Copy> GravityModel<T> {
             GravityModel::Constant(g) => Vector3::new(T::zero(), T::zero(), g),
         }
     }
+
+    /// [`Self::gravity_n`] at height `h` from `sin L`, `cos L` of the latitude.
+    pub(crate) fn gravity_n_trig(&self, sin_lat: T, cos_lat: T, h: T) -> Vector3<T> {
+        match *self {
+            GravityModel::Wgs84 => normal_gravity_n_trig(sin_lat, cos_lat, h),
+            GravityModel::Constant(g) => Vector3::new(T::zero(), T::zero(), g),
+        }
+    }
 }
 
 /// Earth rotation rate `ω_ie^n` (the e frame's turn rate relative to inertial space)
 /// resolved in the NED frame at geodetic latitude `lat` (rad), rad/s (Groves
 /// eq. 2.123): `ω_ie^n = Ω_ie (cos L, 0, −sin L)`.
 pub fn earth_rate_n<T: RealField + Copy>(lat: T) -> Vector3<T> {
+    let (sin_lat, cos_lat) = lat.sin_cos();
+    earth_rate_n_trig(sin_lat, cos_lat)
+}
+
+/// [`earth_rate_n`] from `sin L`, `cos L`.
+pub(crate) fn earth_rate_n_trig<T: RealField + Copy>(sin_lat: T, cos_lat: T) -> Vector3<T> {
     let omega: T = c(OMEGA_IE);
-    Vector3::new(omega * lat.cos(), T::zero(), -omega * lat.sin())
+    Vector3::new(omega * cos_lat, T::zero(), -omega * sin_lat)
 }
 
 /// Transport rate `ω_en^n` — the turn rate of the NED frame with respect to the Earth
@@ -133,10 +162,20 @@ pub fn earth_rate_n<T: RealField + Copy>(lat: T) -> Vector3<T> {
 /// with `v_n = v_eb^n = (v_N, v_E, v_D)` in m/s and the radii at the latitude of `p`.
 /// Singular at the poles (tan L).
 pub fn transport_rate_n<T: RealField + Copy>(p: &GeodeticPosition<T>, v_n: &Vector3<T>) -> Vector3<T> {
-    let r = radii(p.lat);
-    let re_h = r.transverse + p.h;
-    let rn_h = r.meridian + p.h;
-    Vector3::new(v_n.y / re_h, -v_n.x / rn_h, -v_n.y * p.lat.tan() / re_h)
+    let (sin_lat, cos_lat) = p.lat.sin_cos();
+    transport_rate_n_trig(&radii_sin(sin_lat), sin_lat / cos_lat, p.h, v_n)
+}
+
+/// [`transport_rate_n`] from the radii and `tan L` at the latitude.
+pub(crate) fn transport_rate_n_trig<T: RealField + Copy>(
+    r: &Radii<T>,
+    tan_lat: T,
+    h: T,
+    v_n: &Vector3<T>,
+) -> Vector3<T> {
+    let re_h = r.transverse + h;
+    let rn_h = r.meridian + h;
+    Vector3::new(v_n.y / re_h, -v_n.x / rn_h, -v_n.y * tan_lat / re_h)
 }
 
 #[cfg(test)]

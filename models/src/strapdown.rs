@@ -164,7 +164,7 @@ use estim_core::lie::{exp_so3, log_so3};
 use estim_core::manifold::wrap_angle;
 use estim_core::{Manifold, ModelError};
 
-use crate::earth::{earth_rate_n, radii, transport_rate_n, GravityModel};
+use crate::earth::{earth_rate_n_trig, radii_sin, transport_rate_n_trig, GravityModel, Radii};
 use crate::position::GeodeticPosition;
 use crate::state::InsState;
 
@@ -576,16 +576,19 @@ fn check_off_pole<T: RealField + Copy>(cos_lat: T) -> Result<(), StrapdownError>
     Ok(())
 }
 
-/// The metres-per-radian scales `(R_N + h, (R_E + h) cos L)` with domain checks.
-fn curvilinear_scales<T: RealField + Copy>(p: &GeodeticPosition<T>) -> Result<(T, T, T), StrapdownError> {
-    let r = radii(p.lat);
-    let cos_lat = p.lat.cos();
+/// The metres-per-radian scales `(R_N + h, (R_E + h) cos L)` with domain checks, from
+/// the radii and `cos L` at the latitude of `p`.
+fn curvilinear_scales<T: RealField + Copy>(
+    p: &GeodeticPosition<T>,
+    r: &Radii<T>,
+    cos_lat: T,
+) -> Result<(T, T), StrapdownError> {
     check_off_pole(cos_lat)?;
     let (rn_h, re_h) = (r.meridian + p.h, r.transverse + p.h);
     if rn_h <= T::zero() || re_h <= T::zero() {
         return Err(StrapdownError::Domain("height below the centre of curvature"));
     }
-    Ok((rn_h, re_h, cos_lat))
+    Ok((rn_h, re_h))
 }
 
 /// One mechanization step from `x` over `imu` of length `dt` (s): the equations of
@@ -639,19 +642,22 @@ pub fn step<T: RealField + Copy>(
     let half: T = nalgebra::convert(0.5);
     let two: T = nalgebra::convert(2.0);
     let p = &x.position;
-    let (rn_h, re_h, cos_lat) = curvilinear_scales(p)?;
+    // One sine and cosine of the latitude serve the radii, gravity and the Earth terms.
+    let (sin_lat, cos_lat) = p.lat.sin_cos();
+    let r0 = radii_sin(sin_lat);
+    let (rn_h, re_h) = curvilinear_scales(p, &r0, cos_lat)?;
 
     // 0. Bias correction.
     let corrected = imu.bias_corrected(&x.b_g, &x.b_a, dt);
 
     // 1. Earth terms at the start (Groves eqs. 2.123, 5.44).
     let w_ie_n = if config.earth_rate {
-        earth_rate_n(p.lat)
+        earth_rate_n_trig(sin_lat, cos_lat)
     } else {
         Vector3::zeros()
     };
     let w_en_n = if config.transport_rate {
-        transport_rate_n(p, &x.v_n)
+        transport_rate_n_trig(&r0, sin_lat / cos_lat, p.h, &x.v_n)
     } else {
         Vector3::zeros()
     };
@@ -665,7 +671,7 @@ pub fn step<T: RealField + Copy>(
     let dv_b = inc.dv_b;
 
     // 3. Velocity (Groves eq. 5.54 with the specific-force increment).
-    let g_n = config.gravity.gravity_n(p);
+    let g_n = config.gravity.gravity_n_trig(sin_lat, cos_lat, p.h);
     let coriolis = if config.coriolis {
         (w_ie_n * two + w_en_n).cross(&x.v_n)
     } else {
@@ -675,10 +681,9 @@ pub fn step<T: RealField + Copy>(
 
     // 4. Position (Groves eq. 5.56).
     let h_next = p.h - half * dt * (x.v_n.z + v_next.z);
-    let r0 = radii(p.lat);
     let lat_next = p.lat + half * dt * (x.v_n.x / rn_h + v_next.x / (r0.meridian + h_next));
-    let r1 = radii(lat_next);
-    let cos_next = lat_next.cos();
+    let (sin_next, cos_next) = lat_next.sin_cos();
+    let r1 = radii_sin(sin_next);
     check_off_pole(cos_next)?;
     let lon_next =
         p.lon + half * dt * (x.v_n.y / (re_h * cos_lat) + v_next.y / ((r1.transverse + h_next) * cos_next));

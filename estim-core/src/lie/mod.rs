@@ -91,20 +91,34 @@ pub fn skew<T: RealField + Copy>(a: &Vector3<T>) -> Matrix3<T> {
 
 /// Exponential map ℝ³ → SO(3) as a unit quaternion, `(cos θ/2, sin θ/2 · u)` (Solà et
 /// al. 2018, App. B).
+///
+/// Below [`EXP_SO3_SERIES_ANGLE`] (the angles of one IMU interval) `sin(θ/2)/θ` and
+/// `cos(θ/2)` come from their Taylor series through θ⁸, whose first omitted terms are
+/// below 10⁻¹⁹ there: full precision without a call to `sin`/`cos`.
 pub fn exp_so3<T: RealField + Copy>(theta: &Vector3<T>) -> UnitQuaternion<T> {
-    let half: T = nalgebra::convert(0.5);
     let t2 = theta.norm_squared();
-    let t = t2.sqrt();
-    // sin(t/2)/t and cos(t/2); Taylor below a small angle keeps full precision.
-    let (s, c) = if t < nalgebra::convert(1e-4) {
-        let c48: T = nalgebra::convert(1.0 / 48.0);
-        let c8: T = nalgebra::convert(1.0 / 8.0);
-        (half - t2 * c48, T::one() - t2 * c8)
+    let (s, c) = if t2 < nalgebra::convert(EXP_SO3_SERIES_ANGLE * EXP_SO3_SERIES_ANGLE) {
+        // sin(θ/2)/θ = 1/2 − θ²/48 + θ⁴/3840 − θ⁶/645120 + θ⁸/185794560,
+        // cos(θ/2) = 1 − θ²/8 + θ⁴/384 − θ⁶/46080 + θ⁸/10321920 (Horner in θ²).
+        let k = |x: f64| -> T { nalgebra::convert(x) };
+        let s = k(0.5)
+            - t2 * (k(1.0 / 48.0)
+                - t2 * (k(1.0 / 3840.0) - t2 * (k(1.0 / 645_120.0) - t2 * k(1.0 / 185_794_560.0))));
+        let c = T::one()
+            - t2 * (k(1.0 / 8.0)
+                - t2 * (k(1.0 / 384.0) - t2 * (k(1.0 / 46_080.0) - t2 * k(1.0 / 10_321_920.0))));
+        (s, c)
     } else {
-        ((t * half).sin() / t, (t * half).cos())
+        let t = t2.sqrt();
+        let half: T = nalgebra::convert(0.5);
+        let (sin, cos) = (t * half).sin_cos();
+        (sin / t, cos)
     };
     UnitQuaternion::new_unchecked(Quaternion::new(c, theta.x * s, theta.y * s, theta.z * s))
 }
+
+/// The rotation angle (rad) below which [`exp_so3`] evaluates its series.
+pub const EXP_SO3_SERIES_ANGLE: f64 = 0.1;
 
 /// Logarithm map SO(3) → ℝ³ (rotation vector, angle in [0, π]; Solà et al. 2018,
 /// App. B).
@@ -614,6 +628,31 @@ mod tests {
         ] {
             let back = log_so3(&exp_so3(&theta));
             assert_relative_eq!(back, theta, epsilon = 1e-12, max_relative = 1e-9);
+        }
+    }
+
+    /// The series branch against the closed form `sin(θ/2)/θ`, `cos(θ/2)` (the other
+    /// branch), over the whole series range and across its edge: within 2 ulp.
+    #[test]
+    fn exp_series_equals_the_closed_form_to_rounding() {
+        let axis = Vector3::new(0.3f64, -0.5, 0.81).normalize();
+        for i in 1..=400 {
+            let t = EXP_SO3_SERIES_ANGLE * i as f64 / 300.0;
+            let q = exp_so3(&(axis * t));
+            let (sin, cos) = (0.5 * t).sin_cos();
+            let closed = [
+                cos,
+                axis.x * (sin / t) * t,
+                axis.y * (sin / t) * t,
+                axis.z * (sin / t) * t,
+            ];
+            let got = [q.w, q.i, q.j, q.k];
+            for (g, c) in got.iter().zip(closed) {
+                assert!(
+                    (g - c).abs() <= 2.0 * f64::EPSILON * c.abs(),
+                    "θ = {t}: {g} vs {c}"
+                );
+            }
         }
     }
 

@@ -432,7 +432,20 @@ impl<T: RealField + Copy> BiasModel<T> {
     /// Gauss–Markov, 1 otherwise.
     pub fn decay(&self, dt: T) -> Vector3<T> {
         match self {
-            BiasModel::GaussMarkov { tau, .. } => tau.map(|t| (-dt / t).exp()),
+            BiasModel::GaussMarkov { tau, .. } => {
+                // One exponential per distinct time constant (the axes usually share
+                // one): the same numbers as three.
+                let x = (-dt / tau.x).exp();
+                let y = if tau.y == tau.x { x } else { (-dt / tau.y).exp() };
+                let z = if tau.z == tau.x {
+                    x
+                } else if tau.z == tau.y {
+                    y
+                } else {
+                    (-dt / tau.z).exp()
+                };
+                Vector3::new(x, y, z)
+            }
             _ => Vector3::repeat(T::one()),
         }
     }
