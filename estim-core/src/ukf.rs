@@ -32,7 +32,7 @@ use crate::estimator::{
     check_dt, check_noise, inject, Belief, DynUpdateOutcome, Estimator, Outcome, UpdateOutcome,
 };
 use crate::gate::Gate;
-use crate::linalg::{cholesky, psd_cholesky_factor, symmetrize};
+use crate::linalg::{cholesky, psd_cholesky_factor};
 use crate::manifold::Manifold;
 use crate::model::{MeasurementModel, ProcessModel};
 use crate::observer::{Observer, PredictRecord};
@@ -230,13 +230,16 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         (mean, d0, dp, dm)
     }
 
+    /// The predicted mean, covariance and, when `with_cross`, the cross-covariance
+    /// `P_{x,x⁺}`.
     #[allow(clippy::type_complexity)]
     fn step_prediction<P>(
         &self,
         model: &P,
         u: &P::Input,
         dt: T,
-    ) -> Result<(S, SMatrix<T, N, N>, SMatrix<T, N, N>), FilterError>
+        with_cross: bool,
+    ) -> Result<(S, SMatrix<T, N, N>, Option<SMatrix<T, N, N>>), FilterError>
     where
         P: ProcessModel<T, N, State = S>,
     {
@@ -258,15 +261,38 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
             return Err(FilterError::NonFinite("sigma-point mean"));
         }
         let w = &self.weights;
-        let mut p = d0 * d0.transpose() * w.cov0;
-        let mut cross = SMatrix::<T, N, N>::zeros();
-        for j in 0..N {
-            let (dp, dm) = (dev_plus[j], dev_minus[j]);
-            p += (dp * dp.transpose() + dm * dm.transpose()) * w.other;
-            let col: SVector<T, N> = offsets.column(j).into_owned();
-            cross += col * (dp - dm).transpose() * w.other;
+        // P = w₀ d₀ d₀ᵀ + w Σ_j (d⁺_j d⁺_jᵀ + d⁻_j d⁻_jᵀ) + Q_d, accumulated in place on
+        // the upper triangle (column c gains `w d_c d[..=c]` per deviation d), then
+        // mirrored: exactly symmetric, without the N×N temporaries of each outer product.
+        let mut p = q_d;
+        for c in 0..N {
+            let column = &mut p.as_mut_slice()[c * N..c * N + c + 1];
+            let mut add = |d: &SVector<T, N>, weight: T| {
+                let f = d[c] * weight;
+                for (o, &v) in column.iter_mut().zip(d.iter()) {
+                    *o += v * f;
+                }
+            };
+            add(&d0, w.cov0);
+            for j in 0..N {
+                add(&dev_plus[j], w.other);
+                add(&dev_minus[j], w.other);
+            }
         }
-        Ok((mean, symmetrize(&(p + q_d)), cross))
+        for c in 0..N {
+            for r in 0..c {
+                p[(c, r)] = p[(r, c)];
+            }
+        }
+        let cross = with_cross.then(|| {
+            let mut cross = SMatrix::<T, N, N>::zeros();
+            for j in 0..N {
+                let col: SVector<T, N> = offsets.column(j).into_owned();
+                cross += col * (dev_plus[j] - dev_minus[j]).transpose() * w.other;
+            }
+            cross
+        });
+        Ok((mean, p, cross))
     }
 
     fn correct<Src, G>(&mut self, src: &Src, gate: &mut G) -> Result<Outcome<T, Src::D>, FilterError>
@@ -378,14 +404,14 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
     where
         P: ProcessModel<T, N, State = S>,
     {
-        let (x, p, cross) = self.step_prediction(model, u, dt)?;
-        self.belief.commit(x, &p)?;
         let wants = self.observer.wants_cross_covariance();
+        let (x, p, cross) = self.step_prediction(model, u, dt, wants)?;
+        self.belief.commit(x, &p)?;
         self.observer.on_predict(&PredictRecord {
             dt,
             belief: &self.belief,
             transition: None,
-            cross_covariance: wants.then_some(&cross),
+            cross_covariance: cross.as_ref(),
         });
         Ok(())
     }
