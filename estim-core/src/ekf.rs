@@ -249,8 +249,8 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         // P − K (H P) [− W Kᵀ] on the upper triangle of a copy of P, mirrored.
         let mut p_post = *p;
         symmetric_update_mut(&mut p_post, &k, &hp, w.as_ref());
-        let (x_new, p_new) = inject(x_prior, &delta, p_post, self.config.reset);
-        self.belief.commit(x_new, &p_new)?;
+        let x_new = inject(x_prior, &delta, &mut p_post, self.config.reset);
+        self.belief.commit(x_new, &p_post)?;
         self.report_update(&outcome);
         Ok(outcome)
     }

@@ -285,21 +285,19 @@ where
     Ok(())
 }
 
-/// Inject δ̂ into the prior nominal and apply the reset: `x⁺ = x̂ ⊞ δ̂`,
+/// Inject δ̂ into the prior nominal and apply the reset in place: `x⁺ = x̂ ⊞ δ̂`,
 /// `P⁺ ← G P⁺ Gᵀ` with G = [`Manifold::reset_jacobian`] (via
-/// [`Manifold::reset_covariance`]), symmetrised.
+/// [`Manifold::reset_covariance_mut`], which takes a symmetric P⁺), symmetrised.
 pub(crate) fn inject<T: RealField + Copy, S: Manifold<T, N>, const N: usize>(
     x: &S,
     delta: &SVector<T, N>,
-    p_post: SMatrix<T, N, N>,
+    p_post: &mut SMatrix<T, N, N>,
     apply_reset: bool,
-) -> (S, SMatrix<T, N, N>) {
+) -> S {
     let x_new = x.boxplus(delta);
-    let mut p = if apply_reset {
-        x.reset_covariance(delta, &p_post)
-    } else {
-        p_post
-    };
-    symmetrize_mut(&mut p);
-    (x_new, p)
+    if apply_reset {
+        x.reset_covariance_mut(delta, p_post);
+    }
+    symmetrize_mut(p_post);
+    x_new
 }

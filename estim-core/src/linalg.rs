@@ -219,20 +219,30 @@ pub fn symmetric_update_mut<T, D, const N: usize>(
 {
     let m = b.nrows();
     let ks = k.as_slice();
-    for (c, col) in p.as_mut_slice().chunks_exact_mut(N.max(1)).enumerate() {
-        let upper = &mut col[..=c];
-        for j in 0..m {
-            let bj = b[(j, c)];
-            for (o, &kv) in upper.iter_mut().zip(&ks[j * N..j * N + c + 1]) {
-                *o -= kv * bj;
-            }
-        }
-        if let Some(w) = w {
-            let ws = w.as_slice();
-            for j in 0..m {
-                let kcj = ks[j * N + c];
-                for (o, &wv) in upper.iter_mut().zip(&ws[j * N..j * N + c + 1]) {
-                    *o -= wv * kcj;
+    let ws = w.map(|w| w.as_slice());
+    for c in 0..N {
+        let col = &mut p.as_mut_slice()[c * N..c * N + c + 1];
+        // Each entry's subtractions run in the order of the two column updates (the
+        // K B terms, then the W Kᵀ terms): in one pass for up to four rows of B.
+        match m {
+            1 => column_pass::<T, 1>(col, N, ks, core::array::from_fn(|j| b[(j, c)]), ws, c),
+            2 => column_pass::<T, 2>(col, N, ks, core::array::from_fn(|j| b[(j, c)]), ws, c),
+            3 => column_pass::<T, 3>(col, N, ks, core::array::from_fn(|j| b[(j, c)]), ws, c),
+            4 => column_pass::<T, 4>(col, N, ks, core::array::from_fn(|j| b[(j, c)]), ws, c),
+            _ => {
+                for j in 0..m {
+                    let bj = b[(j, c)];
+                    for (o, &kv) in col.iter_mut().zip(&ks[j * N..]) {
+                        *o -= kv * bj;
+                    }
+                }
+                if let Some(ws) = ws {
+                    for j in 0..m {
+                        let kcj = ks[j * N + c];
+                        for (o, &wv) in col.iter_mut().zip(&ws[j * N..]) {
+                            *o -= wv * kcj;
+                        }
+                    }
                 }
             }
         }
@@ -240,6 +250,48 @@ pub fn symmetric_update_mut<T, D, const N: usize>(
     for c in 0..N {
         for r in 0..c {
             p[(c, r)] = p[(r, c)];
+        }
+    }
+}
+
+/// One pass of [`symmetric_update_mut`] over the leading rows `col` of column `c`
+/// for Q (≤ 4, known at compile time) rows of B: `col[i] −= Σ_q K[i, q] b_q`, then
+/// `col[i] −= Σ_q W[i, q] K[c, q]`, each entry's subtractions in that order. `ks` and
+/// `ws` are K and W column-major with `n` rows.
+#[inline(always)]
+fn column_pass<T: RealField + Copy, const Q: usize>(
+    col: &mut [T],
+    n: usize,
+    ks: &[T],
+    b: [T; Q],
+    ws: Option<&[T]>,
+    c: usize,
+) {
+    let len = col.len();
+    let k: [&[T]; Q] = core::array::from_fn(|q| &ks[q * n..q * n + len]);
+    match ws {
+        None => {
+            for (i, o) in col.iter_mut().enumerate() {
+                let mut v = *o;
+                for q in 0..Q {
+                    v -= k[q][i] * b[q];
+                }
+                *o = v;
+            }
+        }
+        Some(ws) => {
+            let w: [&[T]; Q] = core::array::from_fn(|q| &ws[q * n..q * n + len]);
+            let kc: [T; Q] = core::array::from_fn(|q| ks[q * n + c]);
+            for (i, o) in col.iter_mut().enumerate() {
+                let mut v = *o;
+                for q in 0..Q {
+                    v -= k[q][i] * b[q];
+                }
+                for q in 0..Q {
+                    v -= w[q][i] * kc[q];
+                }
+                *o = v;
+            }
         }
     }
 }
@@ -261,14 +313,13 @@ mod tests {
         assert_eq!(b, reference);
     }
 
-    #[test]
-    fn symmetric_update_is_the_upper_triangle_of_the_full_update_mirrored() {
+    fn check_symmetric_update<const M: usize>() {
         let f = |i: usize, j: usize, s: f64| ((i * 13 + j * 7) as f64 * s).sin();
-        let a = SMatrix::<f64, 6, 6>::from_fn(|i, j| f(i, j, 0.31));
+        let a = SMatrix::<f64, 7, 7>::from_fn(|i, j| f(i, j, 0.31));
         let p = a * a.transpose();
-        let k = SMatrix::<f64, 6, 2>::from_fn(|i, j| f(i, j, 0.77));
-        let b = SMatrix::<f64, 2, 6>::from_fn(|i, j| f(i, j, 1.9));
-        let w = SMatrix::<f64, 6, 2>::from_fn(|i, j| f(i, j, 2.3));
+        let k = SMatrix::<f64, 7, M>::from_fn(|i, j| f(i, j, 0.77));
+        let b = SMatrix::<f64, M, 7>::from_fn(|i, j| f(i, j, 1.9));
+        let w = SMatrix::<f64, 7, M>::from_fn(|i, j| f(i, j, 2.3));
         for second in [false, true] {
             let mut full = p;
             low_rank_update_mut(&mut full, &k, &b);
@@ -277,13 +328,27 @@ mod tests {
             }
             let mut sym = p;
             symmetric_update_mut(&mut sym, &k, &b, second.then_some(&w));
-            for c in 0..6 {
+            for c in 0..7 {
                 for r in 0..=c {
-                    assert_eq!(sym[(r, c)], full[(r, c)], "({r}, {c}), second term {second}");
-                    assert_eq!(sym[(c, r)], full[(r, c)], "mirror of ({r}, {c})");
+                    assert_eq!(
+                        sym[(r, c)],
+                        full[(r, c)],
+                        "M = {M}: ({r}, {c}), second term {second}"
+                    );
+                    assert_eq!(sym[(c, r)], full[(r, c)], "M = {M}: mirror of ({r}, {c})");
                 }
             }
         }
+    }
+
+    /// The upper triangle is the full update's to the bit, for every pass width.
+    #[test]
+    fn symmetric_update_is_the_upper_triangle_of_the_full_update_mirrored() {
+        check_symmetric_update::<1>();
+        check_symmetric_update::<2>();
+        check_symmetric_update::<3>();
+        check_symmetric_update::<4>();
+        check_symmetric_update::<6>();
     }
 
     #[test]

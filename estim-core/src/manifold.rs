@@ -65,11 +65,20 @@ pub trait Manifold<T: RealField + Copy, const N: usize>: Clone + core::fmt::Debu
     }
 
     /// The reset applied to a covariance, `G P Gᵀ` with `G = reset_jacobian(injected)`.
-    /// Compound states override it to transform only the blocks of their curved parts
-    /// (G is block-diagonal), which is what makes the reset cheap for an INS state.
+    /// Compound states override [`Self::reset_covariance_mut`] to transform only the
+    /// blocks of their curved parts (G is block-diagonal), which is what makes the
+    /// reset cheap for an INS state.
     fn reset_covariance(&self, injected: &SVector<T, N>, p: &SMatrix<T, N, N>) -> SMatrix<T, N, N> {
+        let mut out = *p;
+        self.reset_covariance_mut(injected, &mut out);
+        out
+    }
+
+    /// [`Self::reset_covariance`] in place, `P ← G P Gᵀ`, for a symmetric P (a
+    /// covariance): the engines' reset, on their own copy of the posterior.
+    fn reset_covariance_mut(&self, injected: &SVector<T, N>, p: &mut SMatrix<T, N, N>) {
         let g = self.reset_jacobian(injected);
-        g * p * g.transpose()
+        *p = g * *p * g.transpose();
     }
 }
 
@@ -194,14 +203,15 @@ macro_rules! compound_state {
                 )+
                 g
             }
-            fn reset_covariance(
+            fn reset_covariance_mut(
                 &self,
                 injected: &nalgebra::SVector<$t, { 0 $(+ $dim)+ }>,
-                p: &nalgebra::SMatrix<$t, { 0 $(+ $dim)+ }, { 0 $(+ $dim)+ }>,
-            ) -> nalgebra::SMatrix<$t, { 0 $(+ $dim)+ }, { 0 $(+ $dim)+ }> {
-                // G is block-diagonal: (G P Gᵀ)_{ij} = G_i P_ij G_jᵀ. Transform the rows and
-                // then the columns of each part whose block is not the identity.
-                let mut out = *p;
+                p: &mut nalgebra::SMatrix<$t, { 0 $(+ $dim)+ }, { 0 $(+ $dim)+ }>,
+            ) {
+                // G is block-diagonal, so for each part k whose block G_k is not the
+                // identity: rows k become G_k P_k•, columns k their transpose (P is
+                // symmetric, so P_•k G_kᵀ = (G_k P_k•)ᵀ), and the diagonal block
+                // G_k P_kk G_kᵀ, symmetrised: the result is exactly symmetric.
                 $(
                     let g_k = <$fty as $crate::Manifold<$t, $dim>>::reset_jacobian(
                         &self.$field,
@@ -209,13 +219,15 @@ macro_rules! compound_state {
                     );
                     if g_k != nalgebra::SMatrix::<$t, $dim, $dim>::identity() {
                         let start = Self::$konst.start;
-                        let rows = g_k * out.fixed_rows::<$dim>(start);
-                        out.fixed_rows_mut::<$dim>(start).copy_from(&rows);
-                        let cols = out.fixed_columns::<$dim>(start) * g_k.transpose();
-                        out.fixed_columns_mut::<$dim>(start).copy_from(&cols);
+                        let rows = g_k * p.fixed_rows::<$dim>(start);
+                        let kk = rows.fixed_columns::<$dim>(start) * g_k.transpose();
+                        p.fixed_rows_mut::<$dim>(start).copy_from(&rows);
+                        p.fixed_columns_mut::<$dim>(start).tr_copy_from(&rows);
+                        let half: $t = nalgebra::convert(0.5);
+                        p.fixed_view_mut::<$dim, $dim>(start, start)
+                            .copy_from(&((kk + kk.transpose()) * half));
                     }
                 )+
-                out
             }
         }
     };

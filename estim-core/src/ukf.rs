@@ -32,7 +32,7 @@ use crate::estimator::{
     check_dt, check_noise, inject, Belief, DynUpdateOutcome, Estimator, Outcome, UpdateOutcome,
 };
 use crate::gate::Gate;
-use crate::linalg::{cholesky, psd_cholesky_factor};
+use crate::linalg::{cholesky, psd_cholesky_factor, symmetrize_mut};
 use crate::manifold::Manifold;
 use crate::model::{MeasurementModel, ProcessModel};
 use crate::observer::{Observer, PredictRecord};
@@ -368,9 +368,10 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         if decision.applied() {
             let k: OMatrix<T, Const<N>, Src::D> = chol.solve(&p_xz.transpose()).transpose();
             let delta = &k * &outcome.innovation;
-            let p_post = p - &k * &outcome.innovation_covariance * k.transpose();
-            let (x_new, p_new) = inject(x, &delta, p_post, self.config.reset);
-            self.belief.commit(x_new, &p_new)?;
+            let mut p_post = p - &k * &outcome.innovation_covariance * k.transpose();
+            symmetrize_mut(&mut p_post);
+            let x_new = inject(x, &delta, &mut p_post, self.config.reset);
+            self.belief.commit(x_new, &p_post)?;
         }
         report_update(&mut self.observer, &self.belief, &outcome);
         Ok(outcome)

@@ -149,7 +149,8 @@ where
     let i_kh = SMatrix::<f64, N, N>::identity() - k * h;
     let p_post = i_kh * p * i_kh.transpose() + k * r * k.transpose();
     let x_new = x.boxplus(&delta);
-    let p_new = x.reset_covariance(&delta, &p_post);
+    // The reset takes a symmetric P.
+    let p_new = x.reset_covariance(&delta, &((p_post + p_post.transpose()) * 0.5));
     let new = Belief::new(x_new, (p_new + p_new.transpose()) * 0.5)?;
     let outcome = estim_core::Outcome {
         innovation: nu,
