@@ -8,15 +8,20 @@ use crate::error::FilterError;
 
 /// Whether every entry is finite, without an early exit so the loop vectorises:
 /// `v − v` is 0 for finite v and NaN for NaN or ±∞, and NaN propagates through the sum.
-/// One accumulator per row, so that the additions of a column are independent (a
-/// single running sum would be one dependency chain of R·C additions).
+/// Eight independent accumulators over the entries in storage order (a single running
+/// sum would be one dependency chain of R·C additions), whatever R is.
 #[allow(clippy::eq_op)] // `v - v` is the finiteness test, not a mistake.
 pub fn all_finite<T: RealField + Copy, const R: usize, const C: usize>(a: &SMatrix<T, R, C>) -> bool {
-    let mut acc = [T::zero(); R];
-    for column in a.as_slice().chunks_exact(R.max(1)) {
-        for (s, &v) in acc.iter_mut().zip(column) {
+    const LANES: usize = 8;
+    let mut acc = [T::zero(); LANES];
+    let mut chunks = a.as_slice().chunks_exact(LANES);
+    for chunk in &mut chunks {
+        for (s, &v) in acc.iter_mut().zip(chunk) {
             *s += v - v;
         }
+    }
+    for (s, &v) in acc.iter_mut().zip(chunks.remainder()) {
+        *s += v - v;
     }
     acc.iter().fold(T::zero(), |sum, &s| sum + s) == T::zero()
 }
@@ -349,6 +354,25 @@ mod tests {
         check_symmetric_update::<3>();
         check_symmetric_update::<4>();
         check_symmetric_update::<6>();
+    }
+
+    /// A single NaN or infinity anywhere is caught, in the chunks and in the remainder.
+    #[test]
+    fn all_finite_catches_every_position() {
+        fn check<const R: usize, const C: usize>() {
+            let a = SMatrix::<f64, R, C>::from_fn(|i, j| (i as f64 - 2.5) * 1e300 + j as f64);
+            assert!(all_finite(&a));
+            for k in 0..R * C {
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    let mut b = a;
+                    b.as_mut_slice()[k] = bad;
+                    assert!(!all_finite(&b), "{R}×{C}: {bad} at {k}");
+                }
+            }
+        }
+        check::<15, 15>();
+        check::<3, 7>();
+        check::<1, 1>();
     }
 
     #[test]

@@ -92,33 +92,25 @@ pub fn skew<T: RealField + Copy>(a: &Vector3<T>) -> Matrix3<T> {
 /// Exponential map ℝ³ → SO(3) as a unit quaternion, `(cos θ/2, sin θ/2 · u)` (Solà et
 /// al. 2018, App. B).
 ///
-/// Below [`EXP_SO3_SERIES_ANGLE`] (the angles of one IMU interval) `sin(θ/2)/θ` and
-/// `cos(θ/2)` come from their Taylor series through θ⁸, whose first omitted terms are
-/// below 10⁻¹⁹ there: full precision without a call to `sin`/`cos`.
+/// Below θ = 1 rad, `sin(θ/2)/(θ/2)` and `cos(θ/2) = 1 − x² (1 − cos x)/x²` (x = θ/2)
+/// come from the Taylor series the group maps use, so the angles of an IMU interval
+/// need no call to `sin`/`cos`.
 pub fn exp_so3<T: RealField + Copy>(theta: &Vector3<T>) -> UnitQuaternion<T> {
+    let half: T = nalgebra::convert(0.5);
     let t2 = theta.norm_squared();
-    let (s, c) = if t2 < nalgebra::convert(EXP_SO3_SERIES_ANGLE * EXP_SO3_SERIES_ANGLE) {
-        // sin(θ/2)/θ = 1/2 − θ²/48 + θ⁴/3840 − θ⁶/645120 + θ⁸/185794560,
-        // cos(θ/2) = 1 − θ²/8 + θ⁴/384 − θ⁶/46080 + θ⁸/10321920 (Horner in θ²).
-        let k = |x: f64| -> T { nalgebra::convert(x) };
-        let s = k(0.5)
-            - t2 * (k(1.0 / 48.0)
-                - t2 * (k(1.0 / 3840.0) - t2 * (k(1.0 / 645_120.0) - t2 * k(1.0 / 185_794_560.0))));
-        let c = T::one()
-            - t2 * (k(1.0 / 8.0)
-                - t2 * (k(1.0 / 384.0) - t2 * (k(1.0 / 46_080.0) - t2 * k(1.0 / 10_321_920.0))));
-        (s, c)
+    let x2 = t2 * half * half; // (θ/2)²
+    let (s, c) = if x2 < small_angle_sq() {
+        (
+            half * series(x2, &SERIES_SINC),
+            T::one() - x2 * series(x2, &SERIES_1MC_T2),
+        )
     } else {
         let t = t2.sqrt();
-        let half: T = nalgebra::convert(0.5);
         let (sin, cos) = (t * half).sin_cos();
         (sin / t, cos)
     };
     UnitQuaternion::new_unchecked(Quaternion::new(c, theta.x * s, theta.y * s, theta.z * s))
 }
-
-/// The rotation angle (rad) below which [`exp_so3`] evaluates its series.
-pub const EXP_SO3_SERIES_ANGLE: f64 = 0.1;
 
 /// Logarithm map SO(3) → ℝ³ (rotation vector, angle in [0, π]; Solà et al. 2018,
 /// App. B).
@@ -134,32 +126,40 @@ pub fn log_so3<T: RealField + Copy>(q: &UnitQuaternion<T>) -> Vector3<T> {
     };
     let n = v.norm();
     let two: T = nalgebra::convert(2.0);
-    let factor = if n < nalgebra::convert(1e-6) {
-        // 2·atan2(n, w)/n = (2/w)(1 − n²/(3w²) + …); w ≈ 1 here.
-        let third: T = nalgebra::convert(1.0 / 3.0);
-        two / w * (T::one() - n * n / (w * w) * third)
+    let factor = if n < nalgebra::convert::<f64, T>(ATAN_SERIES_RATIO) * w {
+        // 2·atan2(n, w)/n = (2/w)·atan(x)/x with x = n/w.
+        let x = n / w;
+        two / w * series(x * x, &SERIES_ATAN)
     } else {
         two * n.atan2(w) / n
     };
     v * factor
 }
 
+/// The ratio `x = ‖v‖/w` of a quaternion (rotation angle `2·atan x`, about 0.2 rad)
+/// below which [`log_so3`] evaluates [`SERIES_ATAN`]: its first omitted term, x¹⁶/17,
+/// is below 10⁻¹⁷ there.
+pub(crate) const ATAN_SERIES_RATIO: f64 = 0.1;
+
+/// Taylor coefficients in x² of `atan x / x`.
+pub(crate) const SERIES_ATAN: [f64; 8] = [
+    1.0,
+    -1.0 / 3.0,
+    1.0 / 5.0,
+    -1.0 / 7.0,
+    1.0 / 9.0,
+    -1.0 / 11.0,
+    1.0 / 13.0,
+    -1.0 / 15.0,
+];
+
 /// Left Jacobian of SO(3) (Solà et al. 2018, App. B):
 /// `J_l(θ) = I + (1 − cos θ)/θ² [θ]× + (θ − sin θ)/θ³ [θ]×²`,
 /// so that `exp(θ + δ) ≈ exp(J_l(θ) δ) ∘ exp(θ)`.
 pub fn left_jacobian_so3<T: RealField + Copy>(theta: &Vector3<T>) -> Matrix3<T> {
     let t2 = theta.norm_squared();
-    let t = t2.sqrt();
     let k = skew(theta);
-    let (a, b) = if t < nalgebra::convert(1e-4) {
-        let half: T = nalgebra::convert(0.5);
-        let c24: T = nalgebra::convert(1.0 / 24.0);
-        let c6: T = nalgebra::convert(1.0 / 6.0);
-        let c120: T = nalgebra::convert(1.0 / 120.0);
-        (half - t2 * c24, c6 - t2 * c120)
-    } else {
-        ((T::one() - t.cos()) / t2, (t - t.sin()) / (t2 * t))
-    };
+    let (a, b) = (one_minus_cos_over_t2(t2), t_minus_sin_over_t3(t2));
     Matrix3::identity() + k * a + k * k * b
 }
 
@@ -637,7 +637,7 @@ mod tests {
     fn exp_series_equals_the_closed_form_to_rounding() {
         let axis = Vector3::new(0.3f64, -0.5, 0.81).normalize();
         for i in 1..=400 {
-            let t = EXP_SO3_SERIES_ANGLE * i as f64 / 300.0;
+            let t = 2.0 * SERIES_ANGLE * i as f64 / 300.0;
             let q = exp_so3(&(axis * t));
             let (sin, cos) = (0.5 * t).sin_cos();
             let closed = [
@@ -651,6 +651,26 @@ mod tests {
                 assert!(
                     (g - c).abs() <= 2.0 * f64::EPSILON * c.abs(),
                     "θ = {t}: {g} vs {c}"
+                );
+            }
+        }
+    }
+
+    /// The series branch of the logarithm against `2·atan2(‖v‖, w)/‖v‖` over the whole
+    /// series range and across its edge: within 2 ulp.
+    #[test]
+    fn log_series_equals_the_closed_form_to_rounding() {
+        let axis = Vector3::new(-0.2f64, 0.7, 0.4).normalize();
+        for i in 1..=400 {
+            let angle = 2.0 * (ATAN_SERIES_RATIO * i as f64 / 300.0).atan();
+            let q = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle);
+            let got = log_so3(&q);
+            let v = q.imag();
+            let closed = v * (2.0 * v.norm().atan2(q.w) / v.norm());
+            for (g, c) in got.iter().zip(closed.iter()) {
+                assert!(
+                    (g - c).abs() <= 2.0 * f64::EPSILON * c.abs(),
+                    "angle {angle}: {g} vs {c}"
                 );
             }
         }
