@@ -105,6 +105,29 @@ fn mmt<T: RealField + Copy>(a: &Matrix3<T>, b: &Matrix3<T>) -> Matrix3<T> {
     Matrix3::from_fn(|i, j| a[(i, 0)] * b[(j, 0)] + a[(i, 1)] * b[(j, 1)] + a[(i, 2)] * b[(j, 2)])
 }
 
+/// `[s×] X`, column by column as cross products: the same numbers as
+/// `mm(&skew(s), x)` (the skew matrix's zeros add nothing), at two thirds of its
+/// multiplications.
+#[inline(always)]
+fn skew_mm<T: RealField + Copy>(s: &Vector3<T>, x: &Matrix3<T>) -> Matrix3<T> {
+    Matrix3::from_fn(|i, j| match i {
+        0 => s.y * x[(2, j)] - s.z * x[(1, j)],
+        1 => s.z * x[(0, j)] - s.x * x[(2, j)],
+        _ => s.x * x[(1, j)] - s.y * x[(0, j)],
+    })
+}
+
+/// `X [s×]ᵀ`, row by row as cross products (`(X [s×]ᵀ)_{ij} = (s × x_i)_j` for row
+/// `x_i` of X): the same numbers as `mmt(x, &skew(s))`.
+#[inline(always)]
+fn mm_skew_t<T: RealField + Copy>(x: &Matrix3<T>, s: &Vector3<T>) -> Matrix3<T> {
+    Matrix3::from_fn(|i, j| match j {
+        0 => s.y * x[(i, 2)] - s.z * x[(i, 1)],
+        1 => s.z * x[(i, 0)] - s.x * x[(i, 2)],
+        _ => s.x * x[(i, 1)] - s.y * x[(i, 0)],
+    })
+}
+
 /// `M diag(d)`.
 fn scale_columns<T: RealField + Copy>(m: &Matrix3<T>, d: &Vector3<T>) -> Matrix3<T> {
     Matrix3::from_fn(|i, j| m[(i, j)] * d[j])
@@ -163,6 +186,9 @@ pub(crate) fn low_cost_discrete_into<T: RealField + Copy>(
 #[derive(Debug, Clone, Copy)]
 struct StepBlocks<T: RealField + Copy> {
     dt: T,
+    /// The vectors of the skew-symmetric `Φ_pφ = [s_pφ×]` and `Φ_vφ = [s_vφ×]`.
+    s_p_phi: Vector3<T>,
+    s_v_phi: Vector3<T>,
     /// `Φ_pφ`, `Φ_p,ba`, `Φ_vφ`, `Φ_v,ba`, `Φ_v,bg`, `Φ_φ,bg`.
     p_phi: Matrix3<T>,
     p_ba: Matrix3<T>,
@@ -226,12 +252,16 @@ fn step_blocks<T: RealField + Copy>(
 
     // Φ (module documentation); the second-order terms are (FΔt)² / 2.
     let a_dt = k.a * dt;
+    // F_vφ Δt = [u×] with u = −f̄ Δt, entry for entry.
+    let u = -lin.f_n * dt;
     let b_dt = k.b * dt;
     let da_dt = k.d_a * dt;
     let dg_dt = k.d_g * dt;
     if !second {
         return Ok(StepBlocks {
             dt,
+            s_p_phi: Vector3::zeros(),
+            s_v_phi: u,
             p_phi: z,
             p_ba: z,
             v_phi: a_dt,
@@ -258,7 +288,7 @@ fn step_blocks<T: RealField + Copy>(
     let p_phi = a_dt * h2;
     let p_ba = b_dt * h2;
     let v_ba = b_dt + scale_columns(&b_dt, &da_dt) * half;
-    let v_bg = mm(&a_dt, &b_dt) * half;
+    let v_bg = skew_mm(&u, &b_dt) * half;
     let phi_bg = b_dt + scale_columns(&b_dt, &dg_dt) * half;
     let diag_a = one + da_dt + da_dt.component_mul(&da_dt) * half;
     let diag_g = one + dg_dt + dg_dt.component_mul(&dg_dt) * half;
@@ -266,20 +296,23 @@ fn step_blocks<T: RealField + Copy>(
     // Φ Q_c Φᵀ over the block columns v, φ, b_a, b_g (module documentation), then
     // ½(Φ Q_c Φᵀ + Q_c)Δt: the Q_c terms are Q_v (v,v), Q_φ (φ,φ), the bias PSDs.
     let dt2 = dt * dt;
-    let p_phi_q = mm(&p_phi, &k.q_phi); // Φ_pφ Q_φ
-    let v_phi_q = mm(&a_dt, &k.q_phi); // Φ_vφ Q_φ
+    let s_p_phi = u * h2; // Φ_pφ = [s_pφ×]
+    let p_phi_q = skew_mm(&s_p_phi, &k.q_phi); // Φ_pφ Q_φ
+    let v_phi_q = skew_mm(&u, &k.q_phi); // Φ_vφ Q_φ
     let p_ba_q = scale_columns(&p_ba, &k.q_a); // Φ_p,ba q_a
     let v_ba_q = scale_columns(&v_ba, &k.q_a);
     let v_bg_q = scale_columns(&v_bg, &k.q_g);
     let phi_bg_q = scale_columns(&phi_bg, &k.q_g);
-    let pp = k.q_v * dt2 + mmt(&p_phi_q, &p_phi) + mmt(&p_ba_q, &p_ba);
-    let pv = k.q_v * dt + mmt(&p_phi_q, &a_dt) + mmt(&p_ba_q, &v_ba);
-    let vv = k.q_v + mmt(&v_phi_q, &a_dt) + mmt(&v_ba_q, &v_ba) + mmt(&v_bg_q, &v_bg);
+    let pp = k.q_v * dt2 + mm_skew_t(&p_phi_q, &s_p_phi) + mmt(&p_ba_q, &p_ba);
+    let pv = k.q_v * dt + mm_skew_t(&p_phi_q, &u) + mmt(&p_ba_q, &v_ba);
+    let vv = k.q_v + mm_skew_t(&v_phi_q, &u) + mmt(&v_ba_q, &v_ba) + mmt(&v_bg_q, &v_bg);
     let vf = v_phi_q + mmt(&v_bg_q, &phi_bg);
     let ff = k.q_phi + weighted_gram(&phi_bg, &k.q_g);
     let s = half * dt;
     Ok(StepBlocks {
         dt,
+        s_p_phi,
+        s_v_phi: u,
         p_phi,
         p_ba,
         v_phi: a_dt,
@@ -392,9 +425,9 @@ fn fused_kernel<T: RealField + Copy>(k: &StepBlocks<T>, p: &SMatrix<T, N, N>, ou
     let mut tv = [Matrix3::zeros(); 5];
     for j in 0..5 {
         let (pv, pf, pa) = (b(1, j), b(2, j), b(3, j));
-        tp[j] = b(0, j) + pv * dt + mm(&k.p_phi, &pf) + mm(&k.p_ba, &pa);
+        tp[j] = b(0, j) + pv * dt + skew_mm(&k.s_p_phi, &pf) + mm(&k.p_ba, &pa);
         if j > 0 {
-            tv[j] = pv + mm(&k.v_phi, &pf) + mm(&k.v_ba, &pa) + mm(&k.v_bg, &b(4, j));
+            tv[j] = pv + skew_mm(&k.s_v_phi, &pf) + mm(&k.v_ba, &pa) + mm(&k.v_bg, &b(4, j));
         }
     }
     // Row φ from block column φ: T_φj = P_φj + Φ_φ,bg P_gj; the bias rows D P.
@@ -409,61 +442,46 @@ fn fused_kernel<T: RealField + Copy>(k: &StepBlocks<T>, p: &SMatrix<T, N, N>, ou
     // Upper blocks of Y = T Φᵀ: Y_ip = T_ip + Δt T_iv + T_iφ Φ_pφᵀ + T_ia Φ_p,baᵀ,
     // Y_iv = T_iv + T_iφ Φ_vφᵀ + T_ia Φ_v,baᵀ + T_ig Φ_v,bgᵀ, Y_iφ = T_iφ + T_ig Φ_φ,bgᵀ,
     // Y_ia = T_ia D_a, Y_ig = T_ig D_g.
-    let y_pp = tp[0] + tp[1] * dt + mmt(&tp[2], &k.p_phi) + mmt(&tp[3], &k.p_ba);
-    let y_pv = tp[1] + mmt(&tp[2], &k.v_phi) + mmt(&tp[3], &k.v_ba) + mmt(&tp[4], &k.v_bg);
-    let y_vv = tv[1] + mmt(&tv[2], &k.v_phi) + mmt(&tv[3], &k.v_ba) + mmt(&tv[4], &k.v_bg);
+    let y_pp = tp[0] + tp[1] * dt + mm_skew_t(&tp[2], &k.s_p_phi) + mmt(&tp[3], &k.p_ba);
+    let y_pv = tp[1] + mm_skew_t(&tp[2], &k.s_v_phi) + mmt(&tp[3], &k.v_ba) + mmt(&tp[4], &k.v_bg);
+    let y_vv = tv[1] + mm_skew_t(&tv[2], &k.s_v_phi) + mmt(&tv[3], &k.v_ba) + mmt(&tv[4], &k.v_bg);
     let y_pf = tp[2] + mmt(&tp[4], &k.phi_bg);
     let y_vf = tv[2] + mmt(&tv[4], &k.phi_bg);
     let y_ff = t_ff + mmt(&t_fg, &k.phi_bg);
     let diag = |d: &Vector3<T>| Matrix3::from_diagonal(d);
-    let z = Matrix3::zeros();
-    // Block (i, j), i ≤ j, of Y + Q_d.
-    let upper: [[Matrix3<T>; 5]; 5] = [
-        [
-            y_pp + k.q_pp,
-            y_pv + k.q_pv,
-            y_pf + k.q_pf,
-            scale_columns(&tp[3], &k.diag_a) + k.q_pa,
-            scale_columns(&tp[4], &k.diag_g),
-        ],
-        [
-            z,
-            y_vv + k.q_vv,
-            y_vf + k.q_vf,
-            scale_columns(&tv[3], &k.diag_a) + k.q_va,
-            scale_columns(&tv[4], &k.diag_g) + k.q_vg,
-        ],
-        [
-            z,
-            z,
-            y_ff + k.q_ff,
-            scale_columns(&t_fa, &k.diag_a),
-            scale_columns(&t_fg, &k.diag_g) + k.q_fg,
-        ],
-        [
-            z,
-            z,
-            z,
-            scale_columns(&t_aa, &k.diag_a) + diag(&k.q_aa),
-            scale_columns(&t_ag, &k.diag_g),
-        ],
-        [z, z, z, z, scale_columns(&t_gg, &k.diag_g) + diag(&k.q_gg)],
-    ];
-    // Every entry of `out` is written: the upper blocks and their mirror images.
-    for (i, row) in upper.iter().enumerate() {
-        for (j, v) in row.iter().enumerate().skip(i) {
-            if i == j {
-                // The upper triangle, mirrored: exactly symmetric.
-                for c in 0..3 {
-                    for r in 0..=c {
-                        out[(3 * i + r, 3 * j + c)] = v[(r, c)];
-                        out[(3 * j + c, 3 * i + r)] = v[(r, c)];
-                    }
-                }
-            } else {
-                out.fixed_view_mut::<3, 3>(3 * i, 3 * j).copy_from(v);
-                out.fixed_view_mut::<3, 3>(3 * j, 3 * i).copy_from(&v.transpose());
-            }
+    // Each block (i, j), i ≤ j, of Y + Q_d goes straight into `out` with its mirror
+    // image, so that every entry of `out` is written.
+    put_diagonal(out, 0, &(y_pp + k.q_pp));
+    put(out, 0, 1, &(y_pv + k.q_pv));
+    put(out, 0, 2, &(y_pf + k.q_pf));
+    put(out, 0, 3, &(scale_columns(&tp[3], &k.diag_a) + k.q_pa));
+    put(out, 0, 4, &scale_columns(&tp[4], &k.diag_g));
+    put_diagonal(out, 1, &(y_vv + k.q_vv));
+    put(out, 1, 2, &(y_vf + k.q_vf));
+    put(out, 1, 3, &(scale_columns(&tv[3], &k.diag_a) + k.q_va));
+    put(out, 1, 4, &(scale_columns(&tv[4], &k.diag_g) + k.q_vg));
+    put_diagonal(out, 2, &(y_ff + k.q_ff));
+    put(out, 2, 3, &scale_columns(&t_fa, &k.diag_a));
+    put(out, 2, 4, &(scale_columns(&t_fg, &k.diag_g) + k.q_fg));
+    put_diagonal(out, 3, &(scale_columns(&t_aa, &k.diag_a) + diag(&k.q_aa)));
+    put(out, 3, 4, &scale_columns(&t_ag, &k.diag_g));
+    put_diagonal(out, 4, &(scale_columns(&t_gg, &k.diag_g) + diag(&k.q_gg)));
+}
+
+/// Block (i, j), i < j, of a symmetric 15×15 matrix and its mirror (j, i).
+#[inline(always)]
+fn put<T: RealField + Copy>(out: &mut SMatrix<T, N, N>, i: usize, j: usize, v: &Matrix3<T>) {
+    out.fixed_view_mut::<3, 3>(3 * i, 3 * j).copy_from(v);
+    out.fixed_view_mut::<3, 3>(3 * j, 3 * i).tr_copy_from(v);
+}
+
+/// Diagonal block i from the upper triangle of `v`, mirrored: exactly symmetric.
+#[inline(always)]
+fn put_diagonal<T: RealField + Copy>(out: &mut SMatrix<T, N, N>, i: usize, v: &Matrix3<T>) {
+    for c in 0..3 {
+        for r in 0..=c {
+            out[(3 * i + r, 3 * i + c)] = v[(r, c)];
+            out[(3 * i + c, 3 * i + r)] = v[(r, c)];
         }
     }
 }
@@ -630,6 +648,18 @@ mod tests {
     use crate::strapdown::{ImuInterval, ImuRates};
     use crate::{GeodeticPosition, InsState};
     use nalgebra::UnitQuaternion;
+
+    /// The cross-product forms are the full products with the skew matrix, to the bit.
+    #[test]
+    fn skew_products_equal_the_full_products() {
+        for seed in 0..50 {
+            let f = |k: usize| ((seed * 31 + k * 7) as f64 * 0.713).sin() * 10f64.powi(k as i32 % 5 - 2);
+            let s = Vector3::new(f(0), f(1), f(2));
+            let x = Matrix3::from_fn(|i, j| f(3 + 3 * i + j));
+            assert_eq!(skew_mm(&s, &x), mm(&skew(&s), &x));
+            assert_eq!(mm_skew_t(&x, &s), mmt(&x, &skew(&s)));
+        }
+    }
 
     /// Every discretisation of the low-cost model has the pattern, so the engines run
     /// the kernel (not the fallback); the identity does too, a full Φ does not.
