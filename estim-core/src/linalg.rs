@@ -274,30 +274,44 @@ fn column_pass<T: RealField + Copy, const Q: usize>(
 ) {
     let len = col.len();
     let k: [&[T]; Q] = core::array::from_fn(|q| &ks[q * n..q * n + len]);
-    match ws {
-        None => {
-            for (i, o) in col.iter_mut().enumerate() {
-                let mut v = *o;
-                for q in 0..Q {
-                    v -= k[q][i] * b[q];
-                }
-                *o = v;
+    let w: Option<([&[T]; Q], [T; Q])> = ws.map(|ws| {
+        (
+            core::array::from_fn(|q| &ws[q * n..q * n + len]),
+            core::array::from_fn(|q| ks[q * n + c]),
+        )
+    });
+    // Rows two at a time (adjacent entries of each column of K and W, so that the
+    // pair's arithmetic maps onto one vector operation), then the odd last row.
+    for pair in 0..len / 2 {
+        let i = 2 * pair;
+        let mut v = [col[i], col[i + 1]];
+        for q in 0..Q {
+            let kq = &k[q][i..i + 2];
+            v[0] -= kq[0] * b[q];
+            v[1] -= kq[1] * b[q];
+        }
+        if let Some((w, kc)) = &w {
+            for q in 0..Q {
+                let wq = &w[q][i..i + 2];
+                v[0] -= wq[0] * kc[q];
+                v[1] -= wq[1] * kc[q];
             }
         }
-        Some(ws) => {
-            let w: [&[T]; Q] = core::array::from_fn(|q| &ws[q * n..q * n + len]);
-            let kc: [T; Q] = core::array::from_fn(|q| ks[q * n + c]);
-            for (i, o) in col.iter_mut().enumerate() {
-                let mut v = *o;
-                for q in 0..Q {
-                    v -= k[q][i] * b[q];
-                }
-                for q in 0..Q {
-                    v -= w[q][i] * kc[q];
-                }
-                *o = v;
+        col[i] = v[0];
+        col[i + 1] = v[1];
+    }
+    if len % 2 == 1 {
+        let i = len - 1;
+        let mut v = col[i];
+        for q in 0..Q {
+            v -= k[q][i] * b[q];
+        }
+        if let Some((w, kc)) = &w {
+            for q in 0..Q {
+                v -= w[q][i] * kc[q];
             }
         }
+        col[i] = v;
     }
 }
 
