@@ -49,12 +49,14 @@ pub struct UkfConfig<T> {
     pub kappa: T,
     /// Maximum iterations of the manifold mean (default 20).
     pub mean_max_iterations: usize,
-    /// Stop the mean iteration when the tangent correction is below this, or when a
+    /// Stop the mean iteration when the tangent correction is at most this times the
+    /// sigma-point spread (the largest `‖yᵢ ⊟ mean‖`; default √ε ≈ 1.5e-8), or when a
     /// correction is more than half the previous one: Gauss–Newton on the mean contracts
     /// much faster than that until it reaches the precision the state's representation
     /// allows (e.g. a geodetic position in radians cannot move by 1e-10 m), where the
-    /// correction stagnates.
-    pub mean_tolerance: T,
+    /// correction stagnates. Relative to the spread, the test means the same for a
+    /// state in metres and one in kilometres.
+    pub mean_relative_tolerance: T,
     /// Apply the reset Jacobian after injection (default true).
     pub reset: bool,
 }
@@ -66,7 +68,7 @@ impl<T: RealField + Copy> Default for UkfConfig<T> {
             beta: nalgebra::convert(2.0),
             kappa: T::zero(),
             mean_max_iterations: 20,
-            mean_tolerance: T::default_epsilon().sqrt() * nalgebra::convert(1e-3),
+            mean_relative_tolerance: T::default_epsilon().sqrt(),
             reset: true,
         }
     }
@@ -133,6 +135,12 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize> Ukf<T, S, N, ()> {
                 "mean_max_iterations must be at least 1".into(),
             ));
         }
+        let tol = config.mean_relative_tolerance;
+        if !(tol.is_finite() && tol >= T::zero()) {
+            return Err(FilterError::Config(
+                "mean_relative_tolerance must be finite and non-negative".into(),
+            ));
+        }
         Ok(Self {
             belief,
             config,
@@ -189,8 +197,9 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
     /// Iterative weighted mean on the manifold of `y0` (centre) and the ± points, with
     /// every point's deviation `y ⊟ mean` from it. Each Gauss–Newton step `mean ←
     /// mean ⊞ Σ wᵢ (yᵢ ⊟ mean)` needs the deviations from the current mean; a step of
-    /// at most `mean_tolerance`, or one more than half the previous step (stagnation,
-    /// [`UkfConfig::mean_tolerance`]), ends the iteration without being applied, so that
+    /// at most `mean_relative_tolerance` times the spread, or one more than half the
+    /// previous step (stagnation, [`UkfConfig::mean_relative_tolerance`]), ends the
+    /// iteration without being applied, so that
     /// the deviations it was computed from are those from the returned mean (the
     /// covariance reuses them instead of a further pass of ⊟).
     #[allow(clippy::type_complexity)]
@@ -220,7 +229,12 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
                 d += (dp[j] + dm[j]) * w.other;
             }
             let norm = d.norm();
-            if norm <= self.config.mean_tolerance || previous.is_some_and(|p| norm > p * half) {
+            let spread2 = dp
+                .iter()
+                .chain(dm.iter())
+                .fold(d0.norm_squared(), |m, v| m.max(v.norm_squared()));
+            let converged = norm <= self.config.mean_relative_tolerance * spread2.sqrt();
+            if converged || previous.is_some_and(|p| norm > p * half) {
                 return (mean, d0, dp, dm);
             }
             previous = Some(norm);

@@ -162,7 +162,8 @@ impl ProcessModel<f64, 3> for Twist {
 }
 
 /// The UKF's predicted mean is the fixed point of the manifold mean,
-/// `Σ wᵢ (Yᵢ ⊟ ȳ) = 0`, to its tolerance — which a single iteration does not reach.
+/// `Σ wᵢ (Yᵢ ⊟ ȳ) = 0`, to its tolerance (relative to the sigma-point spread
+/// `max ‖Yᵢ ⊟ ȳ‖`) — which a single iteration does not reach.
 #[test]
 fn ukf_mean_is_the_fixed_point_of_the_manifold_mean() {
     let x0 = GlobalSo3::exp(&Vector3::new(0.4, -1.0, 0.7));
@@ -176,20 +177,26 @@ fn ukf_mean_is_the_fixed_point_of_the_manifold_mean() {
         let l = p0.cholesky().unwrap().unpack() * w.c.sqrt();
         let y0 = Twist.propagate(&x0, &(), 1.0).unwrap();
         let mut d = y0.boxminus(&mean) * w.mean0;
+        let mut spread = y0.boxminus(&mean).norm();
         for j in 0..3 {
             let col: Vector3<f64> = l.column(j).into_owned();
             let yp = Twist.propagate(&x0.boxplus(&col), &(), 1.0).unwrap();
             let ym = Twist.propagate(&x0.boxplus(&(-col)), &(), 1.0).unwrap();
             d += (yp.boxminus(&mean) + ym.boxminus(&mean)) * w.other;
+            spread = spread
+                .max(yp.boxminus(&mean).norm())
+                .max(ym.boxminus(&mean).norm());
         }
-        d.norm()
+        (d.norm(), spread)
     };
-    let converged = residual(UkfConfig::default());
-    let one_step = residual(UkfConfig {
+    let config = UkfConfig::default();
+    let (converged, spread) = residual(config);
+    let (one_step, _) = residual(UkfConfig {
         mean_max_iterations: 1,
-        ..UkfConfig::default()
+        ..config
     });
-    assert!(converged < 1e-9, "converged residual {converged:e}");
+    let bound = config.mean_relative_tolerance * spread * (1.0 + 1e-6);
+    assert!(converged <= bound, "converged residual {converged:e} > {bound:e}");
     assert!(
         one_step > 1e-4,
         "one iteration already converged ({one_step:e}): the test is not asymmetric enough"

@@ -431,6 +431,14 @@ fn invalid_configurations_are_refused() {
             mean_max_iterations: 0,
             ..UkfConfig::default()
         },
+        UkfConfig {
+            mean_relative_tolerance: -1e-9,
+            ..UkfConfig::default()
+        },
+        UkfConfig {
+            mean_relative_tolerance: f64::NAN,
+            ..UkfConfig::default()
+        },
     ];
     for config in bad_ukf {
         let err = Ukf::with_config(x0(), p0(), config).unwrap_err();
