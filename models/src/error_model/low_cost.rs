@@ -51,8 +51,10 @@
 //! blocks give `Φ P Φᵀ + Q_d` directly: `T = Φ P` by block rows (`T_p• = P_p• + Δt
 //! P_v• + Φ_pφ P_φ• + Φ_p,ba P_a•`, `T_v• = P_v• + Φ_vφ P_φ• + Φ_v,ba P_a• + Φ_v,bg
 //! P_g•`, `T_φ• = P_φ• + Φ_φ,bg P_g•`, `T_a• = D_a P_a•`, `T_g• = D_g P_g•`), then the
-//! upper blocks of `T Φᵀ` the same way, mirrored, plus the Q_d blocks: 36 3×3 products
-//! (about 0.97·10³ multiply–adds), no 15×15 Φ or Q_d written, read or checked.
+//! upper blocks of `T Φᵀ` the same way, each written into the output with its mirror,
+//! plus the Q_d blocks: 36 3×3 products, the 12 with the skew-symmetric `Φ_pφ`, `Φ_vφ`
+//! as cross products (about 0.9·10³ multiply–adds), no 15×15 Φ or Q_d written, read or
+//! checked.
 
 use estim_core::linalg::symmetrize;
 use nalgebra::{Matrix3, RealField, SMatrix, Vector3};
