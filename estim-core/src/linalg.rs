@@ -166,8 +166,9 @@ pub fn psd_cholesky_factor<T: RealField + Copy, const N: usize>(
 
 /// `P − K B` for an N×N P, an N×M K and an M×N B, as column updates
 /// (`out[:, c] −= Σ_m K[:, m] B[m, c]`, each a contiguous N-vector, so the loop
-/// vectorises), without forming the N×N product first: the engines' covariance update
-/// `(I − K H) P = P − K (H P)` and the Joseph correction `A − W Kᵀ` (B = Kᵀ).
+/// vectorises), without forming the N×N product first, for a result that need not be
+/// symmetric. The engines' covariance updates, whose results are, use
+/// [`symmetric_update_mut`] (the same upper triangle at about half the cost).
 pub fn low_rank_update<T, D, const N: usize>(
     p: &SMatrix<T, N, N>,
     k: &OMatrix<T, Const<N>, D>,
