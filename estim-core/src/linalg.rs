@@ -253,9 +253,15 @@ pub fn symmetric_update_mut<T, D, const N: usize>(
             }
         }
     }
+    mirror_upper(p);
+}
+
+/// `A ← triu(A) + triu(A, 1)ᵀ`: the strict upper triangle copied onto the lower one,
+/// for a symmetric result formed on its upper triangle only.
+pub fn mirror_upper<T: RealField + Copy, const N: usize>(a: &mut SMatrix<T, N, N>) {
     for c in 0..N {
         for r in 0..c {
-            p[(c, r)] = p[(r, c)];
+            a[(c, r)] = a[(r, c)];
         }
     }
 }

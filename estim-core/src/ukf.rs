@@ -32,7 +32,7 @@ use crate::estimator::{
     check_dt, check_noise, inject, Belief, DynUpdateOutcome, Estimator, Outcome, UpdateOutcome,
 };
 use crate::gate::Gate;
-use crate::linalg::{cholesky, psd_cholesky_factor, symmetrize_mut};
+use crate::linalg::{cholesky, mirror_upper, psd_cholesky_factor, symmetrize_mut};
 use crate::manifold::Manifold;
 use crate::model::{MeasurementModel, ProcessModel};
 use crate::observer::{Observer, PredictRecord};
@@ -293,11 +293,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
                 add(&dev_minus[j], w.other);
             }
         }
-        for c in 0..N {
-            for r in 0..c {
-                p[(c, r)] = p[(r, c)];
-            }
-        }
+        mirror_upper(&mut p);
         let cross = with_cross.then(|| {
             let mut cross = SMatrix::<T, N, N>::zeros();
             for j in 0..N {

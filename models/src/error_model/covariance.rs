@@ -56,6 +56,7 @@
 //! `X = ΦP` (N columns per non-zero block row) plus the upper triangle of `XΦᵀ` plus
 //! the N² additions of Q_d. The block classification costs about 2N² comparisons.
 
+use estim_core::linalg::mirror_upper;
 use estim_core::Discrete;
 use nalgebra::{RealField, SMatrix};
 
@@ -315,11 +316,7 @@ pub fn block_covariance_step<T: RealField + Copy, const N: usize>(
         }
     }
     // Mirror the strict upper triangle, then add Q_d.
-    for c in 0..N {
-        for r in 0..c {
-            y[(c, r)] = y[(r, c)];
-        }
-    }
+    mirror_upper(&mut y);
     y + q_d
 }
 
