@@ -235,19 +235,14 @@ pub fn symmetric_update_mut<T, D, const N: usize>(
             2 => column_pass::<T, 2>(col, N, ks, core::array::from_fn(|j| b[(j, c)]), ws, c),
             3 => column_pass::<T, 3>(col, N, ks, core::array::from_fn(|j| b[(j, c)]), ws, c),
             4 => column_pass::<T, 4>(col, N, ks, core::array::from_fn(|j| b[(j, c)]), ws, c),
+            // More rows: one single-term pass per row, the K B terms first.
             _ => {
                 for j in 0..m {
-                    let bj = b[(j, c)];
-                    for (o, &kv) in col.iter_mut().zip(&ks[j * N..]) {
-                        *o -= kv * bj;
-                    }
+                    column_pass::<T, 1>(col, N, &ks[j * N..], [b[(j, c)]], None, c);
                 }
                 if let Some(ws) = ws {
                     for j in 0..m {
-                        let kcj = ks[j * N + c];
-                        for (o, &wv) in col.iter_mut().zip(&ws[j * N..]) {
-                            *o -= wv * kcj;
-                        }
+                        column_pass::<T, 1>(col, N, &ws[j * N..], [ks[j * N + c]], None, c);
                     }
                 }
             }

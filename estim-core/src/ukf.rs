@@ -199,9 +199,9 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
     /// mean ⊞ Σ wᵢ (yᵢ ⊟ mean)` needs the deviations from the current mean; a step of
     /// at most `mean_relative_tolerance` times the spread, or one more than half the
     /// previous step (stagnation, [`UkfConfig::mean_relative_tolerance`]), ends the
-    /// iteration without being applied, so that
-    /// the deviations it was computed from are those from the returned mean (the
-    /// covariance reuses them instead of a further pass of ⊟).
+    /// iteration without being applied, so that the deviations it was computed from are
+    /// those from the returned mean (the covariance reuses them instead of a further
+    /// pass of ⊟).
     #[allow(clippy::type_complexity)]
     fn manifold_mean(
         &self,
