@@ -11,7 +11,8 @@
 //! `S = H P⁻ Hᵀ + R`, `K = P⁻ Hᵀ S⁻¹`, `δ̂ = K ν`,
 //! `P⁺ = (I − K H) P⁻ (I − K H)ᵀ + K R Kᵀ` (or `(I − K H) P⁻`), then the error is
 //! injected `x̂⁺ = x̂⁻ ⊞ δ̂` and the covariance reset `P⁺ ← G P⁺ Gᵀ`,
-//! `G = ∂δ'/∂δ` ([`Manifold::reset_jacobian`]), and symmetrised.
+//! `G = ∂δ'/∂δ` ([`Manifold::reset_jacobian`]), which keeps the exactly symmetric P⁺
+//! exactly symmetric.
 //!
 //! **Iterated update** (Bell & Cathey 1993, Gauss–Newton on the manifold): with
 //! `δ_i = x_i ⊟ x̂⁻`, linearise at `x_i`, `K_i = P⁻ H_iᵀ (H_i P⁻ H_iᵀ + R)⁻¹`,
@@ -318,8 +319,8 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         if !self.observer.wants_transition() && !self.observer.wants_cross_covariance() {
             let mut p_new = SMatrix::<T, N, N>::zeros();
             if model.fused_covariance_step(x, u, dt, self.belief.covariance(), &mut p_new)? {
+                // Exactly symmetric by the trait's contract.
                 let x_new = model.propagate(x, u, dt)?;
-                symmetrize_mut(&mut p_new);
                 self.belief.commit(x_new, &p_new)?;
                 self.observer.on_predict(&PredictRecord {
                     dt,

@@ -1,5 +1,5 @@
 //! What every engine shares: the belief, the common interface, the update record, and
-//! the final correction step (⊞ injection, reset, symmetrisation, validation).
+//! the final correction step (⊞ injection, reset, validation).
 
 use nalgebra::allocator::Allocator;
 use nalgebra::{Const, DefaultAllocator, Dim, Dyn, OMatrix, OVector, RealField, SMatrix, SVector};
@@ -7,7 +7,7 @@ use nalgebra::{Const, DefaultAllocator, Dim, Dyn, OMatrix, OVector, RealField, S
 use crate::dynamic::DynMeasurement;
 use crate::error::FilterError;
 use crate::gate::{Gate, GateDecision};
-use crate::linalg::{sanity_check_covariance, symmetrize, symmetrize_mut, validate_covariance};
+use crate::linalg::{sanity_check_covariance, symmetrize, validate_covariance};
 use crate::manifold::Manifold;
 use crate::model::{MeasurementModel, ProcessModel};
 
@@ -287,7 +287,8 @@ where
 
 /// Inject δ̂ into the prior nominal and apply the reset in place: `x⁺ = x̂ ⊞ δ̂`,
 /// `P⁺ ← G P⁺ Gᵀ` with G = [`Manifold::reset_jacobian`] (via
-/// [`Manifold::reset_covariance_mut`], which takes a symmetric P⁺), symmetrised.
+/// [`Manifold::reset_covariance_mut`], which takes an exactly symmetric P⁺ and keeps it
+/// so; the engines' P⁺ is).
 pub(crate) fn inject<T: RealField + Copy, S: Manifold<T, N>, const N: usize>(
     x: &S,
     delta: &SVector<T, N>,
@@ -298,6 +299,5 @@ pub(crate) fn inject<T: RealField + Copy, S: Manifold<T, N>, const N: usize>(
     if apply_reset {
         x.reset_covariance_mut(delta, p_post);
     }
-    symmetrize_mut(p_post);
     x_new
 }

@@ -9,10 +9,15 @@ use crate::error::FilterError;
 /// Whether every entry is finite, without an early exit so the loop vectorises:
 /// `v − v` is 0 for finite v and NaN for NaN or ±∞, and NaN propagates through the sum.
 /// Eight independent accumulators over the entries in storage order (a single running
-/// sum would be one dependency chain of R·C additions), whatever R is.
+/// sum would be one dependency chain of R·C additions), whatever R is. Fewer than 16
+/// entries are tested one by one over the slice (the accumulators would cost more
+/// than they save).
 #[allow(clippy::eq_op)] // `v - v` is the finiteness test, not a mistake.
 pub fn all_finite<T: RealField + Copy, const R: usize, const C: usize>(a: &SMatrix<T, R, C>) -> bool {
     const LANES: usize = 8;
+    if R * C < 2 * LANES {
+        return a.as_slice().iter().all(|v| v.is_finite());
+    }
     let mut acc = [T::zero(); LANES];
     let mut chunks = a.as_slice().chunks_exact(LANES);
     for chunk in &mut chunks {
@@ -372,7 +377,8 @@ mod tests {
         check_symmetric_update::<6>();
     }
 
-    /// A single NaN or infinity anywhere is caught, in the chunks and in the remainder.
+    /// A single NaN or infinity anywhere is caught, in the chunks and in the remainder,
+    /// and in the small matrices tested entry by entry.
     #[test]
     fn all_finite_catches_every_position() {
         fn check<const R: usize, const C: usize>() {
@@ -388,6 +394,9 @@ mod tests {
         }
         check::<15, 15>();
         check::<3, 7>();
+        check::<4, 4>();
+        check::<3, 5>();
+        check::<3, 3>();
         check::<1, 1>();
     }
 

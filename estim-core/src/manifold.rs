@@ -75,10 +75,13 @@ pub trait Manifold<T: RealField + Copy, const N: usize>: Clone + core::fmt::Debu
     }
 
     /// [`Self::reset_covariance`] in place, `P ← G P Gᵀ`, for a symmetric P (a
-    /// covariance): the engines' reset, on their own copy of the posterior.
+    /// covariance): the engines' reset, on their own copy of the posterior. An exactly
+    /// symmetric P must stay exactly symmetric (the engines store the result as it
+    /// is): the default forms the product and symmetrises it.
     fn reset_covariance_mut(&self, injected: &SVector<T, N>, p: &mut SMatrix<T, N, N>) {
         let g = self.reset_jacobian(injected);
         *p = g * *p * g.transpose();
+        crate::linalg::symmetrize_mut(p);
     }
 }
 
@@ -318,6 +321,12 @@ mod tests {
             let dense = g * p * g.transpose();
             let blockwise = s.reset_covariance(&d, &p);
             prop_assert!((dense - blockwise).abs().max() < 1e-12 * dense.abs().max());
+            // Exactly symmetric (the engines store it as it is), block-wise and by the
+            // default G P Gᵀ of a curved part on its own.
+            prop_assert_eq!(blockwise, blockwise.transpose());
+            let p3 = p.fixed_view::<3, 3>(3, 3).into_owned();
+            let q = s.q.reset_covariance(&d.fixed_rows::<3>(3).into_owned(), &p3);
+            prop_assert_eq!(q, q.transpose());
         }
     }
 

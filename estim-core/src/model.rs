@@ -126,8 +126,9 @@ pub trait ProcessModel<T: RealField + Copy, const N: usize> {
 
     /// A fused covariance step: `Φ P Φᵀ + Q_d` of the step from `x` over `u`, `dt`,
     /// computed from the model's own block structure without forming Φ and Q_d as
-    /// N×N matrices, written into every entry of `out`; `Ok(false)` (the default),
-    /// `out` untouched, when the model has none.
+    /// N×N matrices, written into every entry of `out` and exactly symmetric (the
+    /// engine stores `out` as `P⁻` as it is, without symmetrising it again); `Ok(false)`
+    /// (the default), `out` untouched, when the model has none.
     ///
     /// The EKF takes it when its observer needs neither Φ nor the cross-covariance
     /// ([`Observer::wants_transition`](crate::Observer::wants_transition),

@@ -263,7 +263,7 @@ impl<T: RealField + Copy> ImuIncrements<T> {
 
 /// Whether every component of `a` and `b` is finite.
 fn all_finite<T: RealField + Copy>(a: &Vector3<T>, b: &Vector3<T>) -> bool {
-    a.iter().chain(b.iter()).all(|v| v.is_finite())
+    estim_core::linalg::all_finite(a) && estim_core::linalg::all_finite(b)
 }
 
 /// `½(a + b) Δt`, the trapezoidal integral over `dt` of a quantity varying linearly

@@ -254,7 +254,7 @@ impl<T: RealField + Copy, S: Side> Manifold<T, 6> for Se3<T, S> {
         self.minus(other)
     }
     fn is_finite(&self) -> bool {
-        self.rotation.coords.iter().all(|v| v.is_finite()) && crate::linalg::all_finite(&self.translation)
+        crate::linalg::all_finite(&self.rotation.coords) && crate::linalg::all_finite(&self.translation)
     }
     fn reset_jacobian(&self, injected: &SVector<T, 6>) -> SMatrix<T, 6, 6> {
         self.jac_plus_tangent(injected)

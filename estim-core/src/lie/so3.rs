@@ -197,7 +197,7 @@ impl<T: RealField + Copy, S: Side> Manifold<T, 3> for So3<T, S> {
         self.minus(other)
     }
     fn is_finite(&self) -> bool {
-        self.q.coords.iter().all(|v| v.is_finite())
+        crate::linalg::all_finite(&self.q.coords)
     }
     fn reset_jacobian(&self, injected: &SVector<T, 3>) -> SMatrix<T, 3, 3> {
         self.jac_plus_tangent(injected)

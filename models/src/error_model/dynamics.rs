@@ -135,7 +135,7 @@ impl<T: RealField + Copy> Linearisation<T> {
             position: x.position,
             dt,
         };
-        let finite = lin.c_bn.iter().chain(lin.f_n.iter()).all(|v| v.is_finite());
+        let finite = estim_core::linalg::all_finite(&lin.c_bn) && estim_core::linalg::all_finite(&lin.f_n);
         if !finite {
             return Err(ErrorModelError::NonFinite("linearisation point"));
         }

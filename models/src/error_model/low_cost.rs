@@ -56,7 +56,7 @@
 //! as cross products (about 0.9·10³ multiply–adds), no 15×15 Φ or Q_d written, read or
 //! checked.
 
-use estim_core::linalg::symmetrize;
+use estim_core::linalg::{all_finite, symmetrize};
 use nalgebra::{Matrix3, RealField, SMatrix, Vector3};
 
 use super::covariance::structured_covariance_step;
@@ -240,11 +240,11 @@ fn step_blocks<T: RealField + Copy>(
         q_a: noise.accel_bias.psd(),
         q_g: noise.gyro_bias.psd(),
     };
-    let finite = k.a.iter().chain(k.b.iter()).all(|v| v.is_finite());
+    let finite = all_finite(&k.a) && all_finite(&k.b);
     if !finite {
         return Err(ErrorModelError::NonFinite("F"));
     }
-    let finite = k.q_v.iter().chain(k.q_phi.iter()).all(|v| v.is_finite());
+    let finite = all_finite(&k.q_v) && all_finite(&k.q_phi);
     if !finite {
         return Err(ErrorModelError::NonFinite("Q_c"));
     }
