@@ -84,27 +84,41 @@ struct Blocks<T: RealField + Copy> {
     q_g: Vector3<T>,
 }
 
+/// A 3×3 block entry by entry, inlined (nalgebra's `from_fn` is left out of line in
+/// the larger callers here, one call per block).
+#[inline(always)]
+fn block<T: RealField + Copy>(f: impl Fn(usize, usize) -> T) -> Matrix3<T> {
+    let mut m = Matrix3::zeros();
+    for j in 0..3 {
+        for i in 0..3 {
+            m[(i, j)] = f(i, j);
+        }
+    }
+    m
+}
+
 fn skew<T: RealField + Copy>(v: &Vector3<T>) -> Matrix3<T> {
     let z = T::zero();
     Matrix3::new(z, -v.z, v.y, v.z, z, -v.x, -v.y, v.x, z)
 }
 
 /// `C diag(s) Cᵀ` for a rotation C.
+#[inline(always)]
 fn rotate_diagonal<T: RealField + Copy>(c: &Matrix3<T>, s: &Vector3<T>) -> Matrix3<T> {
-    let cs = Matrix3::from_fn(|i, j| c[(i, j)] * s[j]);
+    let cs = block(|i, j| c[(i, j)] * s[j]);
     mmt(&cs, c)
 }
 
 /// `A B`, written out (3×3).
 #[inline(always)]
 fn mm<T: RealField + Copy>(a: &Matrix3<T>, b: &Matrix3<T>) -> Matrix3<T> {
-    Matrix3::from_fn(|i, j| a[(i, 0)] * b[(0, j)] + a[(i, 1)] * b[(1, j)] + a[(i, 2)] * b[(2, j)])
+    block(|i, j| a[(i, 0)] * b[(0, j)] + a[(i, 1)] * b[(1, j)] + a[(i, 2)] * b[(2, j)])
 }
 
 /// `A Bᵀ`, written out (3×3).
 #[inline(always)]
 fn mmt<T: RealField + Copy>(a: &Matrix3<T>, b: &Matrix3<T>) -> Matrix3<T> {
-    Matrix3::from_fn(|i, j| a[(i, 0)] * b[(j, 0)] + a[(i, 1)] * b[(j, 1)] + a[(i, 2)] * b[(j, 2)])
+    block(|i, j| a[(i, 0)] * b[(j, 0)] + a[(i, 1)] * b[(j, 1)] + a[(i, 2)] * b[(j, 2)])
 }
 
 /// `[s×] X`, column by column as cross products: the same numbers as
@@ -112,7 +126,7 @@ fn mmt<T: RealField + Copy>(a: &Matrix3<T>, b: &Matrix3<T>) -> Matrix3<T> {
 /// multiplications.
 #[inline(always)]
 fn skew_mm<T: RealField + Copy>(s: &Vector3<T>, x: &Matrix3<T>) -> Matrix3<T> {
-    Matrix3::from_fn(|i, j| match i {
+    block(|i, j| match i {
         0 => s.y * x[(2, j)] - s.z * x[(1, j)],
         1 => s.z * x[(0, j)] - s.x * x[(2, j)],
         _ => s.x * x[(1, j)] - s.y * x[(0, j)],
@@ -123,7 +137,7 @@ fn skew_mm<T: RealField + Copy>(s: &Vector3<T>, x: &Matrix3<T>) -> Matrix3<T> {
 /// `x_i` of X): the same numbers as `mmt(x, &skew(s))`.
 #[inline(always)]
 fn mm_skew_t<T: RealField + Copy>(x: &Matrix3<T>, s: &Vector3<T>) -> Matrix3<T> {
-    Matrix3::from_fn(|i, j| match j {
+    block(|i, j| match j {
         0 => s.y * x[(i, 2)] - s.z * x[(i, 1)],
         1 => s.z * x[(i, 0)] - s.x * x[(i, 2)],
         _ => s.x * x[(i, 1)] - s.y * x[(i, 0)],
@@ -131,11 +145,13 @@ fn mm_skew_t<T: RealField + Copy>(x: &Matrix3<T>, s: &Vector3<T>) -> Matrix3<T> 
 }
 
 /// `M diag(d)`.
+#[inline(always)]
 fn scale_columns<T: RealField + Copy>(m: &Matrix3<T>, d: &Vector3<T>) -> Matrix3<T> {
-    Matrix3::from_fn(|i, j| m[(i, j)] * d[j])
+    block(|i, j| m[(i, j)] * d[j])
 }
 
 /// `M diag(d) Mᵀ`, i.e. `Σ_j d_j m_j m_jᵀ` over the columns of M.
+#[inline(always)]
 fn weighted_gram<T: RealField + Copy>(m: &Matrix3<T>, d: &Vector3<T>) -> Matrix3<T> {
     mmt(&scale_columns(m, d), m)
 }
@@ -410,7 +426,7 @@ pub(crate) fn low_cost_fused_step<T: RealField + Copy>(
 /// `D M` for a diagonal D.
 #[inline(always)]
 fn scale_rows<T: RealField + Copy>(d: &Vector3<T>, m: &Matrix3<T>) -> Matrix3<T> {
-    Matrix3::from_fn(|i, j| d[i] * m[(i, j)])
+    block(|i, j| d[i] * m[(i, j)])
 }
 
 /// The fused kernel: `T = Φ P` by block rows (rows δp and δv in full, row φ from its
