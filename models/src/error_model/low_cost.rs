@@ -48,13 +48,22 @@
 //! # The fused step
 //! When the engine needs neither Φ nor Q_d as matrices (an EKF whose observer does not
 //! read Φ; [`ProcessModel::fused_covariance_step`](estim_core::ProcessModel)), the same
-//! blocks give `Φ P Φᵀ + Q_d` directly: `T = Φ P` by block rows (`T_p• = P_p• + Δt
-//! P_v• + Φ_pφ P_φ• + Φ_p,ba P_a•`, `T_v• = P_v• + Φ_vφ P_φ• + Φ_v,ba P_a• + Φ_v,bg
-//! P_g•`, `T_φ• = P_φ• + Φ_φ,bg P_g•`, `T_a• = D_a P_a•`, `T_g• = D_g P_g•`), then the
-//! upper blocks of `T Φᵀ` the same way, each written into the output with its mirror,
-//! plus the Q_d blocks: 36 3×3 products, the 12 with the skew-symmetric `Φ_pφ`, `Φ_vφ`
-//! as cross products (about 0.9·10³ multiply–adds), no 15×15 Φ or Q_d written, read or
-//! checked.
+//! blocks give `Φ P Φᵀ + Q_d` directly, and Q_d need not be formed either: the
+//! second-order (trapezoidal) `Q_d = ½(Φ Q_c Φᵀ + Q_c)Δt` gives
+//!
+//! ```text
+//! Φ P Φᵀ + Q_d = Φ (P + ½Q_cΔt) Φᵀ + ½Q_cΔt
+//! ```
+//!
+//! (first order: `Φ P Φᵀ + Q_cΔt`), where Q_c only touches the four diagonal blocks
+//! v, φ, b_a, b_g. With `P'` that sum, `T = Φ P'` by block rows (`T_p• = P'_p• + Δt
+//! P'_v• + Φ_pφ P'_φ• + Φ_p,ba P'_a•`, `T_v• = P'_v• + Φ_vφ P'_φ• + Φ_v,ba P'_a• +
+//! Φ_v,bg P'_g•`, `T_φ• = P'_φ• + Φ_φ,bg P'_g•`, `T_a• = D_a P'_a•`, `T_g• = D_g
+//! P'_g•`), then the upper blocks of `T Φᵀ` the same way, each written into the output
+//! with its mirror, plus the rest of Q_c on the diagonal blocks: 36 3×3 products, the
+//! 12 with the skew-symmetric `Φ_pφ`, `Φ_vφ` as cross products (about 0.9·10³
+//! multiply–adds), no 15×15 Φ or Q_d written, read or checked, and no Q_d block formed
+//! (those take another fifteen 3×3 products).
 
 use estim_core::linalg::{all_finite, symmetrize};
 use nalgebra::{Matrix3, RealField, SMatrix, Vector3};
@@ -197,12 +206,13 @@ pub(crate) fn low_cost_discrete_into<T: RealField + Copy>(
     Ok(true)
 }
 
-/// Φ and Q_d of the low-cost model by block (module documentation): the non-zero
-/// blocks of Φ besides its identity diagonal and `Φ_pv = I Δt`, and the upper blocks
-/// of Q_d (those not listed are zero). The first-order step has the `Δt²` blocks of Φ
-/// and every Q_d block off (v,v), (φ,φ) and the bias diagonals zero.
+/// Φ of the low-cost model by block (module documentation): the non-zero blocks of Φ
+/// besides its identity diagonal and `Φ_pv = I Δt` (the first-order step has the `Δt²`
+/// blocks zero), and the blocks of Q_c.
 #[derive(Debug, Clone, Copy)]
 struct StepBlocks<T: RealField + Copy> {
+    /// Second-order (else first-order) discretisation.
+    second: bool,
     dt: T,
     /// The vectors of the skew-symmetric `Φ_pφ = [s_pφ×]` and `Φ_vφ = [s_vφ×]`.
     s_p_phi: Vector3<T>,
@@ -217,7 +227,17 @@ struct StepBlocks<T: RealField + Copy> {
     /// Diagonals of `Φ_ba,ba`, `Φ_bg,bg`.
     diag_a: Vector3<T>,
     diag_g: Vector3<T>,
-    /// Upper blocks of Q_d; `q_pp`, `q_vv`, `q_ff` symmetric.
+    /// Q_c: `Q_v`, `Q_φ` (exactly symmetric) and the bias PSDs.
+    q_v: Matrix3<T>,
+    q_phi: Matrix3<T>,
+    q_a: Vector3<T>,
+    q_g: Vector3<T>,
+}
+
+/// The upper blocks of Q_d (those not listed are zero); `q_pp`, `q_vv`, `q_ff`
+/// symmetric. The first-order Q_d has only (v,v), (φ,φ) and the bias diagonals.
+#[derive(Debug, Clone, Copy)]
+struct NoiseBlocks<T: RealField + Copy> {
     q_pp: Matrix3<T>,
     q_pv: Matrix3<T>,
     q_pf: Matrix3<T>,
@@ -275,8 +295,10 @@ fn step_blocks<T: RealField + Copy>(
     let b_dt = k.b * dt;
     let da_dt = k.d_a * dt;
     let dg_dt = k.d_g * dt;
+    let (q_v, q_phi, q_a, q_g) = (symmetrize(&k.q_v), symmetrize(&k.q_phi), k.q_a, k.q_g);
     if !second {
         return Ok(StepBlocks {
+            second,
             dt,
             s_p_phi: Vector3::zeros(),
             s_v_phi: u,
@@ -288,6 +310,42 @@ fn step_blocks<T: RealField + Copy>(
             phi_bg: b_dt,
             diag_a: one + da_dt,
             diag_g: one + dg_dt,
+            q_v,
+            q_phi,
+            q_a,
+            q_g,
+        });
+    }
+    let h2 = half * dt;
+    Ok(StepBlocks {
+        second,
+        dt,
+        s_p_phi: u * h2, // Φ_pφ = [s_pφ×]
+        s_v_phi: u,
+        p_phi: a_dt * h2,
+        p_ba: b_dt * h2,
+        v_phi: a_dt,
+        v_ba: b_dt + scale_columns(&b_dt, &da_dt) * half,
+        v_bg: skew_mm(&u, &b_dt) * half,
+        phi_bg: b_dt + scale_columns(&b_dt, &dg_dt) * half,
+        diag_a: one + da_dt + da_dt.component_mul(&da_dt) * half,
+        diag_g: one + dg_dt + dg_dt.component_mul(&dg_dt) * half,
+        q_v,
+        q_phi,
+        q_a,
+        q_g,
+    })
+}
+
+/// The blocks of Q_d from those of Φ and Q_c: `Q_c Δt` (first order), or
+/// `½(Φ Q_c Φᵀ + Q_c)Δt` (second order) with `Φ Q_c Φᵀ = Σ_j Φ_{:,j} Q_jj Φ_{:,j}ᵀ`
+/// over the block columns v, φ, b_a, b_g, symmetrised as
+/// [`discretise`](super::discretise) does.
+fn noise_blocks<T: RealField + Copy>(k: &StepBlocks<T>) -> NoiseBlocks<T> {
+    let z = Matrix3::zeros();
+    let dt = k.dt;
+    if !k.second {
+        return NoiseBlocks {
             q_pp: z,
             q_pv: z,
             q_pf: z,
@@ -300,45 +358,25 @@ fn step_blocks<T: RealField + Copy>(
             q_fg: z,
             q_aa: k.q_a * dt,
             q_gg: k.q_g * dt,
-        });
+        };
     }
-    let h2 = half * dt;
-    let p_phi = a_dt * h2;
-    let p_ba = b_dt * h2;
-    let v_ba = b_dt + scale_columns(&b_dt, &da_dt) * half;
-    let v_bg = skew_mm(&u, &b_dt) * half;
-    let phi_bg = b_dt + scale_columns(&b_dt, &dg_dt) * half;
-    let diag_a = one + da_dt + da_dt.component_mul(&da_dt) * half;
-    let diag_g = one + dg_dt + dg_dt.component_mul(&dg_dt) * half;
-
-    // Φ Q_c Φᵀ over the block columns v, φ, b_a, b_g (module documentation), then
-    // ½(Φ Q_c Φᵀ + Q_c)Δt: the Q_c terms are Q_v (v,v), Q_φ (φ,φ), the bias PSDs.
+    let half: T = nalgebra::convert(0.5);
+    let (u, s_p_phi) = (k.s_v_phi, k.s_p_phi);
     let dt2 = dt * dt;
-    let s_p_phi = u * h2; // Φ_pφ = [s_pφ×]
     let p_phi_q = skew_mm(&s_p_phi, &k.q_phi); // Φ_pφ Q_φ
     let v_phi_q = skew_mm(&u, &k.q_phi); // Φ_vφ Q_φ
-    let p_ba_q = scale_columns(&p_ba, &k.q_a); // Φ_p,ba q_a
-    let v_ba_q = scale_columns(&v_ba, &k.q_a);
-    let v_bg_q = scale_columns(&v_bg, &k.q_g);
-    let phi_bg_q = scale_columns(&phi_bg, &k.q_g);
-    let pp = k.q_v * dt2 + mm_skew_t(&p_phi_q, &s_p_phi) + mmt(&p_ba_q, &p_ba);
-    let pv = k.q_v * dt + mm_skew_t(&p_phi_q, &u) + mmt(&p_ba_q, &v_ba);
-    let vv = k.q_v + mm_skew_t(&v_phi_q, &u) + mmt(&v_ba_q, &v_ba) + mmt(&v_bg_q, &v_bg);
-    let vf = v_phi_q + mmt(&v_bg_q, &phi_bg);
-    let ff = k.q_phi + weighted_gram(&phi_bg, &k.q_g);
+    let p_ba_q = scale_columns(&k.p_ba, &k.q_a); // Φ_p,ba q_a
+    let v_ba_q = scale_columns(&k.v_ba, &k.q_a);
+    let v_bg_q = scale_columns(&k.v_bg, &k.q_g);
+    let phi_bg_q = scale_columns(&k.phi_bg, &k.q_g);
+    let pp = k.q_v * dt2 + mm_skew_t(&p_phi_q, &s_p_phi) + mmt(&p_ba_q, &k.p_ba);
+    let pv = k.q_v * dt + mm_skew_t(&p_phi_q, &u) + mmt(&p_ba_q, &k.v_ba);
+    let vv = k.q_v + mm_skew_t(&v_phi_q, &u) + mmt(&v_ba_q, &k.v_ba) + mmt(&v_bg_q, &k.v_bg);
+    let vf = v_phi_q + mmt(&v_bg_q, &k.phi_bg);
+    let ff = k.q_phi + weighted_gram(&k.phi_bg, &k.q_g);
     let s = half * dt;
-    Ok(StepBlocks {
-        dt,
-        s_p_phi,
-        s_v_phi: u,
-        p_phi,
-        p_ba,
-        v_phi: a_dt,
-        v_ba,
-        v_bg,
-        phi_bg,
-        diag_a,
-        diag_g,
+    let (diag_a, diag_g) = (k.diag_a, k.diag_g);
+    NoiseBlocks {
         // Exactly symmetric: the diagonal blocks from their own symmetric parts.
         q_pp: symmetrize(&(pp * s)),
         q_pv: pv * s,
@@ -352,7 +390,7 @@ fn step_blocks<T: RealField + Copy>(
         q_fg: scale_columns(&phi_bg_q, &diag_g) * s,
         q_aa: (diag_a.component_mul(&k.q_a).component_mul(&diag_a) + k.q_a) * s,
         q_gg: (diag_g.component_mul(&k.q_g).component_mul(&diag_g) + k.q_g) * s,
-    })
+    }
 }
 
 fn discrete<T: RealField + Copy>(
@@ -363,6 +401,7 @@ fn discrete<T: RealField + Copy>(
     q: &mut SMatrix<T, N, N>,
 ) -> Result<(), ErrorModelError> {
     let k = step_blocks(second, lin, noise)?;
+    let q_d = noise_blocks(&k);
     let (p, v, f, ba, bg) = (0, 3, 6, 9, 12);
     // Slice fills (nalgebra's element iterators are much slower for 225 entries).
     phi.as_mut_slice().fill(T::zero());
@@ -383,24 +422,24 @@ fn discrete<T: RealField + Copy>(
 
     q.as_mut_slice().fill(T::zero());
     for (r, c, blk) in [
-        (p, p, &k.q_pp),
-        (p, v, &k.q_pv),
-        (p, f, &k.q_pf),
-        (p, ba, &k.q_pa),
-        (v, v, &k.q_vv),
-        (v, f, &k.q_vf),
-        (v, ba, &k.q_va),
-        (v, bg, &k.q_vg),
-        (f, f, &k.q_ff),
-        (f, bg, &k.q_fg),
+        (p, p, &q_d.q_pp),
+        (p, v, &q_d.q_pv),
+        (p, f, &q_d.q_pf),
+        (p, ba, &q_d.q_pa),
+        (v, v, &q_d.q_vv),
+        (v, f, &q_d.q_vf),
+        (v, ba, &q_d.q_va),
+        (v, bg, &q_d.q_vg),
+        (f, f, &q_d.q_ff),
+        (f, bg, &q_d.q_fg),
     ] {
         write(q, r, c, blk);
         if r != c {
             write(q, c, r, &blk.transpose());
         }
     }
-    write_diagonal(q, ba, &k.q_aa);
-    write_diagonal(q, bg, &k.q_gg);
+    write_diagonal(q, ba, &q_d.q_aa);
+    write_diagonal(q, bg, &q_d.q_gg);
     Ok(())
 }
 
@@ -429,13 +468,31 @@ fn scale_rows<T: RealField + Copy>(d: &Vector3<T>, m: &Matrix3<T>) -> Matrix3<T>
     block(|i, j| d[i] * m[(i, j)])
 }
 
-/// The fused kernel: `T = Φ P` by block rows (rows δp and δv in full, row φ from its
-/// block column on, the bias rows diagonal scalings), then the upper blocks of
-/// `Y = T Φᵀ`, mirrored, plus Q_d. Φ's identity blocks cost no products, and `T_vp` is
-/// not needed, so 36 3×3 products remain.
+/// The fused kernel (module documentation, "The fused step"): with `P' = P + ½Q_cΔt`
+/// (second order; `P` itself for the first), `T = Φ P'` by block rows (rows δp and δv
+/// in full, row φ from its block column on, the bias rows diagonal scalings), then the
+/// upper blocks of `Y = T Φᵀ`, mirrored, plus `½Q_cΔt` (or `Q_cΔt`) on the diagonal
+/// blocks. Φ's identity blocks cost no products, and `T_vp` is not needed, so 36 3×3
+/// products remain.
 fn fused_kernel<T: RealField + Copy>(k: &StepBlocks<T>, p: &SMatrix<T, N, N>, out: &mut SMatrix<T, N, N>) {
-    let b = |i: usize, j: usize| -> Matrix3<T> { p.fixed_view::<3, 3>(3 * i, 3 * j).into_owned() };
     let dt = k.dt;
+    let half: T = nalgebra::convert(0.5);
+    // The diagonal blocks of Q_c scaled: h before the products, s after (h + s = Δt).
+    let (h, s) = if k.second {
+        (half * dt, half * dt)
+    } else {
+        (T::zero(), dt)
+    };
+    let diag = |d: &Vector3<T>| Matrix3::from_diagonal(d);
+    let qc = [Matrix3::zeros(), k.q_v, k.q_phi, diag(&k.q_a), diag(&k.q_g)];
+    let b = |i: usize, j: usize| -> Matrix3<T> {
+        let m = p.fixed_view::<3, 3>(3 * i, 3 * j).into_owned();
+        if i == j && i > 0 {
+            m + qc[i] * h
+        } else {
+            m
+        }
+    };
     // Rows δp, δv of T = Φ P: T_pj = P_pj + Δt P_vj + Φ_pφ P_φj + Φ_p,ba P_aj,
     // T_vj = P_vj + Φ_vφ P_φj + Φ_v,ba P_aj + Φ_v,bg P_gj (j ≥ 1: the upper blocks of
     // Y do not use T_vp).
@@ -466,24 +523,23 @@ fn fused_kernel<T: RealField + Copy>(k: &StepBlocks<T>, p: &SMatrix<T, N, N>, ou
     let y_pf = tp[2] + mmt(&tp[4], &k.phi_bg);
     let y_vf = tv[2] + mmt(&tv[4], &k.phi_bg);
     let y_ff = t_ff + mmt(&t_fg, &k.phi_bg);
-    let diag = |d: &Vector3<T>| Matrix3::from_diagonal(d);
-    // Each block (i, j), i ≤ j, of Y + Q_d goes straight into `out` with its mirror
-    // image, so that every entry of `out` is written.
-    put_diagonal(out, 0, &(y_pp + k.q_pp));
-    put(out, 0, 1, &(y_pv + k.q_pv));
-    put(out, 0, 2, &(y_pf + k.q_pf));
-    put(out, 0, 3, &(scale_columns(&tp[3], &k.diag_a) + k.q_pa));
+    // Each block (i, j), i ≤ j, of Y (plus the rest of Q_c on the diagonal) goes
+    // straight into `out` with its mirror image, so that every entry of `out` is written.
+    put_diagonal(out, 0, &y_pp);
+    put(out, 0, 1, &y_pv);
+    put(out, 0, 2, &y_pf);
+    put(out, 0, 3, &scale_columns(&tp[3], &k.diag_a));
     put(out, 0, 4, &scale_columns(&tp[4], &k.diag_g));
-    put_diagonal(out, 1, &(y_vv + k.q_vv));
-    put(out, 1, 2, &(y_vf + k.q_vf));
-    put(out, 1, 3, &(scale_columns(&tv[3], &k.diag_a) + k.q_va));
-    put(out, 1, 4, &(scale_columns(&tv[4], &k.diag_g) + k.q_vg));
-    put_diagonal(out, 2, &(y_ff + k.q_ff));
+    put_diagonal(out, 1, &(y_vv + qc[1] * s));
+    put(out, 1, 2, &y_vf);
+    put(out, 1, 3, &scale_columns(&tv[3], &k.diag_a));
+    put(out, 1, 4, &scale_columns(&tv[4], &k.diag_g));
+    put_diagonal(out, 2, &(y_ff + qc[2] * s));
     put(out, 2, 3, &scale_columns(&t_fa, &k.diag_a));
-    put(out, 2, 4, &(scale_columns(&t_fg, &k.diag_g) + k.q_fg));
-    put_diagonal(out, 3, &(scale_columns(&t_aa, &k.diag_a) + diag(&k.q_aa)));
+    put(out, 2, 4, &scale_columns(&t_fg, &k.diag_g));
+    put_diagonal(out, 3, &(scale_columns(&t_aa, &k.diag_a) + qc[3] * s));
     put(out, 3, 4, &scale_columns(&t_ag, &k.diag_g));
-    put_diagonal(out, 4, &(scale_columns(&t_gg, &k.diag_g) + diag(&k.q_gg)));
+    put_diagonal(out, 4, &(scale_columns(&t_gg, &k.diag_g) + qc[4] * s));
 }
 
 /// Block (i, j), i < j, of a symmetric 15×15 matrix and its mirror (j, i).
