@@ -4,8 +4,8 @@
 //! `P⁻ = Φ P Φᵀ + Q_d` with Φ and Q_d at the prior x̂ (via the model's
 //! declared covariance step ([`Discrete::covariance_step`](crate::Discrete), so structured
 //! models run their fast path), or, when the observer needs neither Φ nor the
-//! cross-covariance, the model's
-//! [`fused_covariance_step`](crate::ProcessModel::fused_covariance_step) if it has one.
+//! cross-covariance, the model's [`fused_step`](crate::ProcessModel::fused_step) (state
+//! and covariance in one call) if it has one.
 //!
 //! **Update** (Groves §3.2.2; Joseph form Bucy & Joseph 1968): `ν = z ⊟ h(x̂⁻)`,
 //! `S = H P⁻ Hᵀ + R`, `K = P⁻ Hᵀ S⁻¹`, `δ̂ = K ν`,
@@ -318,9 +318,8 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         let x = self.belief.state();
         if !self.observer.wants_transition() && !self.observer.wants_cross_covariance() {
             let mut p_new = SMatrix::<T, N, N>::zeros();
-            if model.fused_covariance_step(x, u, dt, self.belief.covariance(), &mut p_new)? {
-                // Exactly symmetric by the trait's contract.
-                let x_new = model.propagate(x, u, dt)?;
+            // P⁻ exactly symmetric by the trait's contract.
+            if let Some(x_new) = model.fused_step(x, u, dt, self.belief.covariance(), &mut p_new)? {
                 self.belief.commit(x_new, &p_new)?;
                 self.observer.on_predict(&PredictRecord {
                     dt,

@@ -124,28 +124,30 @@ pub trait ProcessModel<T: RealField + Copy, const N: usize> {
         None
     }
 
-    /// A fused covariance step: `Φ P Φᵀ + Q_d` of the step from `x` over `u`, `dt`,
-    /// computed from the model's own block structure without forming Φ and Q_d as
-    /// N×N matrices, written into every entry of `out` and exactly symmetric (the
-    /// engine stores `out` as `P⁻` as it is, without symmetrising it again); `Ok(false)`
-    /// (the default), `out` untouched, when the model has none.
+    /// A fused step: the propagated state, and `Φ P Φᵀ + Q_d` of the step from `x`
+    /// over `u`, `dt` computed from the model's own block structure without forming Φ
+    /// and Q_d as N×N matrices, written into every entry of `out` and exactly symmetric
+    /// (the engine stores `out` as `P⁻` as it is, without symmetrising it again), so
+    /// that the two can share their work; `Ok(None)` (the default), `out` untouched,
+    /// when the model has none.
     ///
     /// The EKF takes it when its observer needs neither Φ nor the cross-covariance
     /// ([`Observer::wants_transition`](crate::Observer::wants_transition),
     /// [`Observer::wants_cross_covariance`](crate::Observer::wants_cross_covariance)),
-    /// and [`discretise`](Self::discretise) otherwise, so an implementation must equal
-    /// `Φ P Φᵀ + Q_d` of [`discretise`](Self::discretise) to rounding, and validate what
-    /// `discretise` validates (non-finite blocks are a [`ModelError`]).
-    fn fused_covariance_step(
+    /// and [`propagate`](Self::propagate) with [`discretise`](Self::discretise)
+    /// otherwise, so an implementation must return the state of `propagate`, equal
+    /// `Φ P Φᵀ + Q_d` of `discretise` to rounding, and validate what both validate
+    /// (non-finite blocks are a [`ModelError`]).
+    fn fused_step(
         &self,
         x: &Self::State,
         u: &Self::Input,
         dt: T,
         p: &SMatrix<T, N, N>,
         out: &mut SMatrix<T, N, N>,
-    ) -> Result<bool, ModelError> {
+    ) -> Result<Option<Self::State>, ModelError> {
         let _ = (x, u, dt, p, out);
-        Ok(false)
+        Ok(None)
     }
 }
 

@@ -73,7 +73,7 @@ pub trait Observer<T: RealField + Copy, S, const N: usize> {
     /// Whether the EKF's predicts must form Φ and report it in
     /// [`PredictRecord::transition`]. Default true; an observer that never reads Φ
     /// returns false, which lets the EKF take a model's
-    /// [`fused_covariance_step`](crate::ProcessModel::fused_covariance_step) (the
+    /// [`fused_step`](crate::ProcessModel::fused_step) (the
     /// record's transition is then `None`). `()` returns false.
     fn wants_transition(&self) -> bool {
         true

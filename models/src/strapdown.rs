@@ -623,6 +623,20 @@ pub fn step<T: RealField + Copy>(
     imu: &impl StrapdownInput<T>,
     dt: T,
 ) -> Result<InsState<T>, StrapdownError> {
+    check_step(config, x, imu, dt)?;
+    // 0. Bias correction.
+    let corrected = imu.bias_corrected(&x.b_g, &x.b_a, dt);
+    step_corrected(config, x, &corrected, None, dt)
+}
+
+/// What [`step`] validates before it starts: `dt`, the input, the state, a constant
+/// gravity.
+pub(crate) fn check_step<T: RealField + Copy>(
+    config: &StrapdownConfig<T>,
+    x: &InsState<T>,
+    imu: &impl StrapdownInput<T>,
+    dt: T,
+) -> Result<(), StrapdownError> {
     if dt <= T::zero() || !dt.is_finite() {
         return Err(StrapdownError::InvalidTimeStep(
             nalgebra::try_convert(dt).unwrap_or(f64::NAN),
@@ -639,6 +653,20 @@ pub fn step<T: RealField + Copy>(
             return Err(StrapdownError::NonFinite("gravity"));
         }
     }
+    Ok(())
+}
+
+/// Steps 1–4 of [`step`] from the bias-corrected input, after [`check_step`];
+/// `increments`, when given, are `corrected.body_increments(None,
+/// config.interpolation, dt)`, which the step then reuses when the Earth and transport
+/// rates are off (the increments are the same).
+pub(crate) fn step_corrected<T: RealField + Copy>(
+    config: &StrapdownConfig<T>,
+    x: &InsState<T>,
+    corrected: &impl StrapdownInput<T>,
+    increments: Option<&BodyIncrements<T>>,
+    dt: T,
+) -> Result<InsState<T>, StrapdownError> {
     let half: T = nalgebra::convert(0.5);
     let two: T = nalgebra::convert(2.0);
     let p = &x.position;
@@ -646,9 +674,6 @@ pub fn step<T: RealField + Copy>(
     let (sin_lat, cos_lat) = p.lat.sin_cos();
     let r0 = radii_sin(sin_lat);
     let (rn_h, re_h) = curvilinear_scales(p, &r0, cos_lat)?;
-
-    // 0. Bias correction.
-    let corrected = imu.bias_corrected(&x.b_g, &x.b_a, dt);
 
     // 1. Earth terms at the start (Groves eqs. 2.123, 5.44).
     let w_ie_n = if config.earth_rate {
@@ -665,7 +690,10 @@ pub fn step<T: RealField + Copy>(
     // 2.–3. The attitude and specific-force increments relative to n.
     let w_in_b = (config.earth_rate || config.transport_rate)
         .then(|| x.q_bn.inverse_transform_vector(&(w_ie_n + w_en_n)));
-    let inc = corrected.body_increments(w_in_b.as_ref(), config.interpolation, dt);
+    let inc = match (w_in_b, increments) {
+        (None, Some(inc)) => *inc,
+        _ => corrected.body_increments(w_in_b.as_ref(), config.interpolation, dt),
+    };
     let delta_nb = exp_so3(&inc.alpha_nb);
     let q_next = UnitQuaternion::new_normalize((*x.q_bn * delta_nb).into_inner());
     let dv_b = inc.dv_b;

@@ -7,9 +7,9 @@
 use estim_core::{Estimator, ProcessModel};
 use estim_models::error_model::{
     dense_covariance_step, discretise, low_cost_covariance_step, structured_covariance_step, BiasModel,
-    Discretisation, ImuNoise, PhiAngleModel,
+    Discretisation, ErrorModelTerms, ImuNoise, PhiAngleModel,
 };
-use estim_models::{GeodeticPosition, ImuIncrements, ImuInterval, ImuRates, InsState};
+use estim_models::{GeodeticPosition, ImuIncrements, ImuInterval, ImuRates, InsState, StrapdownConfig};
 use nalgebra::{SMatrix, UnitQuaternion, Vector3};
 use proptest::prelude::*;
 
@@ -171,32 +171,45 @@ proptest! {
     }
 
     /// The fused step (no Φ or Q_d formed) against the dense product of `discrete`'s Φ
-    /// and Q_d, first and second order, rate samples and increments; Van Loan and the
-    /// full terms have none.
+    /// and Q_d, and its state against `propagate`'s to the bit, first and second order,
+    /// rate samples and increments, the Earth terms off (shared increments) and on;
+    /// Van Loan and the full terms have none.
     #[test]
     fn fused_step_matches_dense(
         x in state(), u in interval(), noise in noise(), dt in 1e-4..0.1f64, p in covariance(),
     ) {
+        let earth = PhiAngleModel::new(
+            StrapdownConfig::full(estim_models::GravityModel::Wgs84),
+            ErrorModelTerms::LowCost,
+            noise,
+            Discretisation::SecondOrder,
+        )
+        .unwrap();
         let base = PhiAngleModel::low_cost(noise).unwrap();
-        for method in [Discretisation::FirstOrder, Discretisation::SecondOrder] {
-            let m = base.with_discretisation(method);
+        for (m, what) in [
+            (base.with_discretisation(Discretisation::FirstOrder), "first order"),
+            (base, "second order"),
+            (earth, "Earth terms on"),
+        ] {
             let (phi, q) = m.discrete(&x, &u, dt).unwrap();
             let mut fused = M15::repeat(f64::NAN);
-            prop_assert!(m.fused_covariance_step(&x, &u, dt, &p, &mut fused).unwrap(), "low-cost model fuses");
-            assert_close(&fused, &dense_covariance_step(&p, &phi, &q), 1e-12, "fused")?;
+            let next = m.fused_step(&x, &u, dt, &p, &mut fused).unwrap();
+            prop_assert_eq!(next, Some(m.propagate(&x, &u, dt).unwrap()), "{}", what);
+            assert_close(&fused, &dense_covariance_step(&p, &phi, &q), 1e-12, what)?;
             prop_assert_eq!(fused, fused.transpose());
             let inc = ImuIncrements::from_interval(&u, dt);
             let mi = m.with_input::<ImuIncrements<f64>>();
             let (phi, q) = mi.discrete(&x, &inc, dt).unwrap();
             let mut fused = M15::repeat(f64::NAN);
-            prop_assert!(mi.fused_covariance_step(&x, &inc, dt, &p, &mut fused).unwrap(), "fuses");
-            assert_close(&fused, &dense_covariance_step(&p, &phi, &q), 1e-12, "fused (increments)")?;
+            let next = mi.fused_step(&x, &inc, dt, &p, &mut fused).unwrap();
+            prop_assert_eq!(next, Some(mi.propagate(&x, &inc, dt).unwrap()), "{} (increments)", what);
+            assert_close(&fused, &dense_covariance_step(&p, &phi, &q), 1e-12, what)?;
         }
         let van_loan = base.with_discretisation(Discretisation::VanLoan);
         let mut out = M15::zeros();
-        prop_assert!(!van_loan.fused_covariance_step(&x, &u, dt, &p, &mut out).unwrap());
+        prop_assert!(van_loan.fused_step(&x, &u, dt, &p, &mut out).unwrap().is_none());
         let full = PhiAngleModel::full(estim_models::GravityModel::Wgs84, noise).unwrap();
-        prop_assert!(!full.fused_covariance_step(&x, &u, dt, &p, &mut out).unwrap());
+        prop_assert!(full.fused_step(&x, &u, dt, &p, &mut out).unwrap().is_none());
         prop_assert_eq!(out, M15::zeros());
     }
 

@@ -15,7 +15,7 @@ use crate::earth::{
 };
 use crate::position::GeodeticPosition;
 use crate::state::InsState;
-use crate::strapdown::{StrapdownConfig, StrapdownInput};
+use crate::strapdown::{BodyIncrements, StrapdownConfig, StrapdownInput};
 
 use super::{BiasModel, ErrorModelError, ErrorModelTerms, ImuNoise};
 
@@ -122,9 +122,21 @@ impl<T: RealField + Copy> Linearisation<T> {
         if !imu.is_finite() {
             return Err(ErrorModelError::NonFinite("IMU sample"));
         }
-        let half: T = c(0.5);
         let corrected = imu.bias_corrected(&x.b_g, &x.b_a, dt);
         let inc = corrected.body_increments(None, config.interpolation, dt);
+        Self::from_corrected(x, &corrected, &inc, dt)
+    }
+
+    /// The linearisation point from the bias-corrected input and its increments with
+    /// the Earth terms off (`corrected.body_increments(None, …)`), after the checks of
+    /// [`Self::new`].
+    pub(crate) fn from_corrected(
+        x: &InsState<T>,
+        corrected: &impl StrapdownInput<T>,
+        inc: &BodyIncrements<T>,
+        dt: T,
+    ) -> Result<Self, ErrorModelError> {
+        let half: T = c(0.5);
         let mean = corrected.mean_rates(dt);
         let lin = Self {
             c_bn: quat_to_dcm(&(*x.q_bn * exp_so3(&(inc.alpha_nb * half)))),

@@ -47,7 +47,7 @@
 //!
 //! # The fused step
 //! When the engine needs neither Φ nor Q_d as matrices (an EKF whose observer does not
-//! read Φ; [`ProcessModel::fused_covariance_step`](estim_core::ProcessModel)), the same
+//! read Φ; [`ProcessModel::fused_step`](estim_core::ProcessModel)), the same
 //! blocks give `Φ P Φᵀ + Q_d` directly, and Q_d need not be formed either: the
 //! second-order (trapezoidal) `Q_d = ½(Φ Q_c Φᵀ + Q_c)Δt` gives
 //!

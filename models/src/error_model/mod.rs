@@ -158,7 +158,9 @@ use estim_core::{Discrete, ModelError, ProcessModel};
 
 use crate::earth::GravityModel;
 use crate::state::InsState;
-use crate::strapdown::{step, ImuInterval, StrapdownConfig, StrapdownError, StrapdownInput};
+use crate::strapdown::{
+    check_step, step, step_corrected, ImuInterval, StrapdownConfig, StrapdownError, StrapdownInput,
+};
 
 pub(crate) use covariance::structured_discrete;
 pub use covariance::{
@@ -477,6 +479,14 @@ impl<T: RealField + Copy, U> PhiAngleModel<T, U> {
 }
 
 impl<T: RealField + Copy, U: StrapdownInput<T>> PhiAngleModel<T, U> {
+    /// The nominal biases' Gauss–Markov decay over `dt` s (1 for the other bias
+    /// models).
+    fn decay_biases(&self, mut next: InsState<T>, dt: T) -> InsState<T> {
+        next.b_a = next.b_a.component_mul(&self.noise.accel_bias.decay(dt));
+        next.b_g = next.b_g.component_mul(&self.noise.gyro_bias.decay(dt));
+        next
+    }
+
     /// The linearisation point of a step from `x` over `imu`, `dt` s.
     pub fn linearise(&self, x: &InsState<T>, imu: &U, dt: T) -> Result<Linearisation<T>, ErrorModelError> {
         Linearisation::new(&self.mechanization, x, imu, dt)
@@ -545,10 +555,8 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> ProcessModel<T, 15> for PhiAngle
     type Input = U;
 
     fn propagate(&self, x: &InsState<T>, u: &U, dt: T) -> Result<InsState<T>, ModelError> {
-        let mut next = step(&self.mechanization, x, u, dt)?;
-        next.b_a = next.b_a.component_mul(&self.noise.accel_bias.decay(dt));
-        next.b_g = next.b_g.component_mul(&self.noise.gyro_bias.decay(dt));
-        Ok(next)
+        let next = step(&self.mechanization, x, u, dt)?;
+        Ok(self.decay_biases(next, dt))
     }
 
     /// Φ and Q_d from one linearisation ([`Self::discrete`]), with the structured
@@ -575,27 +583,32 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> ProcessModel<T, 15> for PhiAngle
 
     /// The low-cost terms with the first- or second-order discretisation: `Φ P Φᵀ +
     /// Q_d` straight from the blocks of Φ and Q_d (`low_cost.rs`, "The fused step"),
-    /// from the same linearisation and blocks as [`discretise`](Self::discretise);
-    /// `false` for the full terms and for Van Loan.
-    fn fused_covariance_step(
+    /// from the same linearisation and blocks as [`discretise`](Self::discretise), and
+    /// the state of [`propagate`](Self::propagate), the two from one bias correction
+    /// (and, with the Earth and transport rates off, one set of body increments);
+    /// `None` for the full terms and for Van Loan.
+    fn fused_step(
         &self,
         x: &InsState<T>,
         u: &U,
         dt: T,
         p: &SMatrix<T, 15, 15>,
         out: &mut SMatrix<T, 15, 15>,
-    ) -> Result<bool, ModelError> {
+    ) -> Result<Option<InsState<T>>, ModelError> {
         if self.terms != ErrorModelTerms::LowCost || self.discretisation == Discretisation::VanLoan {
-            return Ok(false);
+            return Ok(None);
         }
-        let lin = self.linearise(x, u, dt)?;
-        Ok(low_cost::low_cost_fused_step(
-            self.discretisation,
-            &lin,
-            &self.noise,
-            p,
-            out,
-        )?)
+        let config = &self.mechanization;
+        // The mechanization's checks include the linearisation's (dt, state, input).
+        check_step(config, x, u, dt)?;
+        let corrected = u.bias_corrected(&x.b_g, &x.b_a, dt);
+        let inc = corrected.body_increments(None, config.interpolation, dt);
+        let lin = Linearisation::from_corrected(x, &corrected, &inc, dt)?;
+        if !low_cost::low_cost_fused_step(self.discretisation, &lin, &self.noise, p, out)? {
+            return Ok(None);
+        }
+        let next = step_corrected(config, x, &corrected, Some(&inc), dt)?;
+        Ok(Some(self.decay_biases(next, dt)))
     }
 }
 
