@@ -496,15 +496,19 @@ fn fused_kernel<T: RealField + Copy>(k: &StepBlocks<T>, p: &SMatrix<T, N, N>, ou
     // Rows δp, δv of T = Φ P: T_pj = P_pj + Δt P_vj + Φ_pφ P_φj + Φ_p,ba P_aj,
     // T_vj = P_vj + Φ_vφ P_φj + Φ_v,ba P_aj + Φ_v,bg P_gj (j ≥ 1: the upper blocks of
     // Y do not use T_vp).
-    let mut tp = [Matrix3::zeros(); 5];
-    let mut tv = [Matrix3::zeros(); 5];
-    for j in 0..5 {
-        let (pv, pf, pa) = (b(1, j), b(2, j), b(3, j));
-        tp[j] = b(0, j) + pv * dt + skew_mm(&k.s_p_phi, &pf) + mm(&k.p_ba, &pa);
-        if j > 0 {
-            tv[j] = pv + skew_mm(&k.s_v_phi, &pf) + mm(&k.v_ba, &pa) + mm(&k.v_bg, &b(4, j));
-        }
+    // Written out per block column (a macro, so that every index is a constant).
+    macro_rules! t_p {
+        ($j:literal) => {
+            b(0, $j) + b(1, $j) * dt + skew_mm(&k.s_p_phi, &b(2, $j)) + mm(&k.p_ba, &b(3, $j))
+        };
     }
+    macro_rules! t_v {
+        ($j:literal) => {
+            b(1, $j) + skew_mm(&k.s_v_phi, &b(2, $j)) + mm(&k.v_ba, &b(3, $j)) + mm(&k.v_bg, &b(4, $j))
+        };
+    }
+    let tp = [t_p!(0), t_p!(1), t_p!(2), t_p!(3), t_p!(4)];
+    let tv = [Matrix3::zeros(), t_v!(1), t_v!(2), t_v!(3), t_v!(4)];
     // Row φ from block column φ: T_φj = P_φj + Φ_φ,bg P_gj; the bias rows D P.
     let p_gg = b(4, 4);
     let t_ff = b(2, 2) + mm(&k.phi_bg, &b(4, 2));
