@@ -38,12 +38,32 @@ where
     {
         let (r, _) = a.shape_generic();
         match (&self.layout, &self.h) {
-            (Layout::Selection(cols), _) => OMatrix::from_fn_generic(r, self.d, |i, j| a[(i, cols[j])]),
-            // Σ over the block's columns only, written out: a transposed view of H would
-            // be an owned, heap-allocated matrix (its row count is the run-time width).
-            (Layout::Columns { start, width }, Some(h)) => OMatrix::from_fn_generic(r, self.d, |i, j| {
-                (*start..*start + *width).fold(T::zero(), |acc, k| acc + a[(i, k)] * h[(j, k)])
-            }),
+            // The selected columns, copied whole (contiguous in column-major storage).
+            (Layout::Selection(cols), _) => {
+                let mut out = OMatrix::zeros_generic(r, self.d);
+                for (j, &c) in cols.iter().enumerate().take(self.d.value()) {
+                    out.column_mut(j).copy_from(&a.column(c));
+                }
+                out
+            }
+            // Σ over the block's columns only, written out (a transposed view of H would
+            // be an owned, heap-allocated matrix: its row count is the run-time width):
+            // column j is the combination of A's columns k with H[j, k], each a
+            // contiguous run, summed in the order of k.
+            (Layout::Columns { start, width }, Some(h)) => {
+                let rows = r.value();
+                let mut out = OMatrix::zeros_generic(r, self.d);
+                let src = a.as_slice();
+                for (j, col) in out.as_mut_slice().chunks_exact_mut(rows.max(1)).enumerate() {
+                    for k in *start..*start + *width {
+                        let hjk = h[(j, k)];
+                        for (o, &v) in col.iter_mut().zip(&src[k * rows..(k + 1) * rows]) {
+                            *o += v * hjk;
+                        }
+                    }
+                }
+                out
+            }
             (_, Some(h)) => a * h.transpose(),
             (_, None) => OMatrix::zeros_generic(r, self.d),
         }
