@@ -229,10 +229,10 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
                 d += (dp[j] + dm[j]) * w.other;
             }
             let norm = d.norm();
-            let spread2 = dp
-                .iter()
-                .chain(dm.iter())
-                .fold(d0.norm_squared(), |m, v| m.max(v.norm_squared()));
+            let mut spread2 = d0.norm_squared();
+            for v in dp.iter().chain(&dm) {
+                spread2 = spread2.max(v.norm_squared());
+            }
             let converged = norm <= self.config.mean_relative_tolerance * spread2.sqrt();
             if converged || previous.is_some_and(|p| norm > p * half) {
                 return (mean, d0, dp, dm);
@@ -275,15 +275,19 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
             return Err(FilterError::NonFinite("sigma-point mean"));
         }
         let w = &self.weights;
-        // P = w₀ d₀ d₀ᵀ + w Σ_j (d⁺_j d⁺_jᵀ + d⁻_j d⁻_jᵀ) + Q_d, accumulated in place on
-        // the upper triangle (column c gains `w d_c d[..=c]` per deviation d), then
-        // mirrored: exactly symmetric, without the N×N temporaries of each outer product.
+        // P = w₀ d₀ d₀ᵀ + w Σ_j (d⁺_j d⁺_jᵀ + d⁻_j d⁻_jᵀ) + Q_d, accumulated column by
+        // column (column c gains `w d_c d` per deviation d, in a register-held N-vector:
+        // a loop of fixed length, which vectorises, where the upper part alone would
+        // be a short loop of varying length), then the upper triangle mirrored: exactly
+        // symmetric, without the N×N temporaries of each outer product.
         let mut p = q_d;
         for c in 0..N {
-            let column = &mut p.as_mut_slice()[c * N..c * N + c + 1];
+            let column = &mut p.as_mut_slice()[c * N..(c + 1) * N];
+            let mut acc = [T::zero(); N];
+            acc.copy_from_slice(column);
             let mut add = |d: &SVector<T, N>, weight: T| {
                 let f = d[c] * weight;
-                for (o, &v) in column.iter_mut().zip(d.iter()) {
+                for (o, &v) in acc.iter_mut().zip(d.as_slice()) {
                     *o += v * f;
                 }
             };
@@ -292,6 +296,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
                 add(&dev_plus[j], w.other);
                 add(&dev_minus[j], w.other);
             }
+            column.copy_from_slice(&acc);
         }
         mirror_upper(&mut p);
         let cross = with_cross.then(|| {
