@@ -3,7 +3,7 @@
 //!
 //! | ID | what one iteration is |
 //! | --- | --- |
-//! | `ins15/predict` | one IMU sample through [`Ekf::predict`] with the navigator's observer `()`: mechanization and the low-cost model's fused covariance step (`Φ P Φᵀ + Q_d` from the blocks of Φ and Q_d; the navigator's default second-order discretisation, [`NavigatorConfig::default`]'s noise), checks |
+//! | `ins15/predict` | one IMU sample through [`Ekf::predict`] with the navigator's observer `()`: mechanization and the low-cost model's fused step (the state and `Φ P Φᵀ + Q_d` in one call, from the blocks of Φ with Q_c folded in; the navigator's default second-order discretisation, [`NavigatorConfig::default`]'s noise), checks |
 //! | `ins15/zupt_update` | one ZUPT ([`Zupt`], the navigator's model, declared selection) through [`Ekf::update`] with a χ² gate, Joseph form, reset |
 //! | `ins15/heading_update` | one absolute heading fix ([`HeadingFix`], 1-D, column block on φ) |
 //! | `ukf/ins15_step` | [`Ukf`] predict + ZUPT |

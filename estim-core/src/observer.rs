@@ -22,7 +22,8 @@ pub struct PredictRecord<'a, T: RealField + Copy, S, const N: usize> {
     /// The predicted belief `(x̂⁻_{k+1}, P⁻_{k+1})`.
     pub belief: &'a Belief<T, S, N>,
     /// Φ used by the step (EKF; `None` for the UKF, and for an EKF predict that took
-    /// the model's fused covariance step because the observer does not want Φ).
+    /// the model's [`fused_step`](crate::ProcessModel::fused_step) because the observer
+    /// does not want Φ).
     pub transition: Option<&'a SMatrix<T, N, N>>,
     /// `C_k = Cov(δ_k, δ⁻_{k+1})` (EKF: `P_k Φᵀ`; UKF: the sigma-point cross-covariance),
     /// present when the observer asked for it ([`Observer::wants_cross_covariance`]).
