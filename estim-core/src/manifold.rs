@@ -270,6 +270,42 @@ mod tests {
         }
     }
 
+    /// Coordinates with a metric that depends on the point (like a geodetic position's
+    /// metres per radian): `x ⊞ δ = x + δ ∘ s(x)⁻¹`, `x ⊟ y = (x − y) ∘ s(y)`, `s(x) =
+    /// 1 + x²` per axis, so the reset Jacobian `diag(s(x⁺) / s(x))` is diagonal.
+    #[derive(Clone, Debug, PartialEq)]
+    struct Scaled<T: RealField + Copy>(nalgebra::SVector<T, 2>);
+
+    impl<T: RealField + Copy> Scaled<T> {
+        fn scale(&self) -> nalgebra::SVector<T, 2> {
+            self.0.map(|v| T::one() + v * v)
+        }
+    }
+
+    impl<T: RealField + Copy> Manifold<T, 2> for Scaled<T> {
+        fn boxplus(&self, delta: &nalgebra::SVector<T, 2>) -> Self {
+            Scaled(self.0 + delta.component_div(&self.scale()))
+        }
+        fn boxminus(&self, other: &Self) -> nalgebra::SVector<T, 2> {
+            (self.0 - other.0).component_mul(&other.scale())
+        }
+        fn is_finite(&self) -> bool {
+            crate::linalg::all_finite(&self.0)
+        }
+        fn reset_jacobian(&self, injected: &nalgebra::SVector<T, 2>) -> nalgebra::SMatrix<T, 2, 2> {
+            nalgebra::SMatrix::from_diagonal(&self.boxplus(injected).scale().component_div(&self.scale()))
+        }
+    }
+
+    crate::compound_state! {
+        #[derive(Clone, Debug, PartialEq)]
+        struct ScaledAttitude<T> {
+            q: GlobalSo3<T>; 3 => Q,
+            s: Scaled<T>; 2 => S,
+            b: Vector3<T>; 3 => B,
+        }
+    }
+
     crate::compound_state! {
         #[derive(Clone, Debug, PartialEq)]
         struct PoseBias<T> {
@@ -327,6 +363,29 @@ mod tests {
             let p3 = p.fixed_view::<3, 3>(3, 3).into_owned();
             let q = s.q.reset_covariance(&d.fixed_rows::<3>(3).into_owned(), &p3);
             prop_assert_eq!(q, q.transpose());
+        }
+
+        /// A part with a diagonal reset Jacobian (a point-dependent metric, like a
+        /// geodetic position's) beside a rotation: the definition's G, and the
+        /// block-wise reset equal to the dense `G P Gᵀ`, exactly symmetric.
+        #[test]
+        fn diagonal_reset_block_beside_a_rotation(
+            x in rotvec(3.0), c in vec3(), d in prop::collection::vec(-1.0..1.0f64, 8),
+        ) {
+            let s = ScaledAttitude {
+                q: exp_so3(&x).into(),
+                s: Scaled(nalgebra::SVector::<f64, 2>::new(c.x, c.y)),
+                b: Vector3::zeros(),
+            };
+            let d = nalgebra::SVector::<f64, 8>::from_column_slice(&d);
+            let g = s.reset_jacobian(&d);
+            prop_assert!((g - numerical_reset_jacobian(&s, &d)).abs().max() < 1e-6);
+            let a = nalgebra::SMatrix::<f64, 8, 8>::from_fn(|i, j| ((i * 8 + j) as f64 * 0.61).cos());
+            let p = a * a.transpose() + nalgebra::SMatrix::<f64, 8, 8>::identity();
+            let dense = g * p * g.transpose();
+            let blockwise = s.reset_covariance(&d, &p);
+            prop_assert!((dense - blockwise).abs().max() < 1e-12 * dense.abs().max());
+            prop_assert_eq!(blockwise, blockwise.transpose());
         }
     }
 
