@@ -399,6 +399,8 @@ mod tests {
         assert_eq!(PoseBias::<f64>::POSE, 3..6);
         assert_eq!(PoseBias::<f64>::BIAS, 6..9);
         assert_eq!(PoseBias::<f64>::DIM, 9);
+        assert_eq!(ScaledAttitude::<f64>::S, 3..5);
+        assert_eq!(ScaledAttitude::<f64>::DIM, 8);
     }
 
     #[test]
