@@ -270,6 +270,24 @@ mod tests {
         }
     }
 
+    /// G against its definition, then, for a fixed P (returned), the block-wise reset
+    /// against the dense `G P Gᵀ`, and exactly symmetric (the engines store it as it is).
+    fn check_blockwise_reset<S: Manifold<f64, 8>>(
+        s: &S,
+        d: &nalgebra::SVector<f64, 8>,
+        phase: f64,
+    ) -> Result<nalgebra::SMatrix<f64, 8, 8>, TestCaseError> {
+        let g = s.reset_jacobian(d);
+        prop_assert!((g - numerical_reset_jacobian(s, d)).abs().max() < 1e-6);
+        let a = nalgebra::SMatrix::<f64, 8, 8>::from_fn(|i, j| ((i * 8 + j) as f64 * phase).sin());
+        let p = a * a.transpose() + nalgebra::SMatrix::<f64, 8, 8>::identity();
+        let dense = g * p * g.transpose();
+        let blockwise = s.reset_covariance(d, &p);
+        prop_assert!((dense - blockwise).abs().max() < 1e-12 * dense.abs().max());
+        prop_assert_eq!(blockwise, blockwise.transpose());
+        Ok(p)
+    }
+
     /// Coordinates with a metric that depends on the point (like a geodetic position's
     /// metres per radian): `x ⊞ δ = x + δ ∘ s(x)⁻¹`, `x ⊟ y = (x − y) ∘ s(y)`, `s(x) =
     /// 1 + x²` per axis, so the reset Jacobian `diag(s(x⁺) / s(x))` is diagonal.
@@ -348,18 +366,8 @@ mod tests {
             let s = Test { p, q: exp_so3(&x).into(), b: nalgebra::SVector::<f64, 2>::new(1.0, 2.0) };
             let d = nalgebra::SVector::<f64, 8>::from_column_slice(&d);
             prop_assert!((s.boxplus(&d).boxminus(&s) - d).norm() < 1e-9);
-            let g = s.reset_jacobian(&d);
-            let g_num = numerical_reset_jacobian(&s, &d);
-            prop_assert!((g - g_num).abs().max() < 1e-6);
-            // The block-wise covariance reset equals the dense G P Gᵀ.
-            let a = nalgebra::SMatrix::<f64, 8, 8>::from_fn(|i, j| ((i * 8 + j) as f64 * 0.37).sin());
-            let p = a * a.transpose() + nalgebra::SMatrix::<f64, 8, 8>::identity();
-            let dense = g * p * g.transpose();
-            let blockwise = s.reset_covariance(&d, &p);
-            prop_assert!((dense - blockwise).abs().max() < 1e-12 * dense.abs().max());
-            // Exactly symmetric (the engines store it as it is), block-wise and by the
-            // default G P Gᵀ of a curved part on its own.
-            prop_assert_eq!(blockwise, blockwise.transpose());
+            let p = check_blockwise_reset(&s, &d, 0.37)?;
+            // The default G P Gᵀ of a curved part on its own is exactly symmetric too.
             let p3 = p.fixed_view::<3, 3>(3, 3).into_owned();
             let q = s.q.reset_covariance(&d.fixed_rows::<3>(3).into_owned(), &p3);
             prop_assert_eq!(q, q.transpose());
@@ -378,14 +386,7 @@ mod tests {
                 b: Vector3::zeros(),
             };
             let d = nalgebra::SVector::<f64, 8>::from_column_slice(&d);
-            let g = s.reset_jacobian(&d);
-            prop_assert!((g - numerical_reset_jacobian(&s, &d)).abs().max() < 1e-6);
-            let a = nalgebra::SMatrix::<f64, 8, 8>::from_fn(|i, j| ((i * 8 + j) as f64 * 0.61).cos());
-            let p = a * a.transpose() + nalgebra::SMatrix::<f64, 8, 8>::identity();
-            let dense = g * p * g.transpose();
-            let blockwise = s.reset_covariance(&d, &p);
-            prop_assert!((dense - blockwise).abs().max() < 1e-12 * dense.abs().max());
-            prop_assert_eq!(blockwise, blockwise.transpose());
+            check_blockwise_reset(&s, &d, 0.61)?;
         }
     }
 
