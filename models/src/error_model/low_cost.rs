@@ -64,6 +64,12 @@
 //! 12 with the skew-symmetric `Φ_pφ`, `Φ_vφ` as cross products (about 0.9·10³
 //! multiply–adds), no 15×15 Φ or Q_d written, read or checked, and no Q_d block formed
 //! (those take another fifteen 3×3 products).
+//!
+//! In f64 on an x86-64 CPU with AVX2 and FMA (checked once, at run time), the same step
+//! runs on 4-vectors instead: the rows of `Φ P'` as combinations of P's columns padded
+//! to 16, then the rows of `(Φ P') Φᵀ` from the padded columns of `Φ − I`, the lower
+//! triangle mirrored — the same numbers to rounding (a property test holds the two to
+//! 1e-13), and exactly symmetric.
 
 use estim_core::linalg::{all_finite, symmetrize};
 use nalgebra::{Matrix3, RealField, SMatrix, Vector3};
@@ -71,6 +77,9 @@ use nalgebra::{Matrix3, RealField, SMatrix, Vector3};
 use super::covariance::structured_covariance_step;
 use super::dynamics::Linearisation;
 use super::{Discretisation, ErrorModelError, ImuNoise};
+
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 
 /// Dimension of the low-cost error state.
 const N: usize = 15;
@@ -458,6 +467,10 @@ pub(crate) fn low_cost_fused_step<T: RealField + Copy>(
         return Ok(false);
     };
     let k = step_blocks(second, lin, noise)?;
+    #[cfg(target_arch = "x86_64")]
+    if avx2::fused_kernel(&k, p, out) {
+        return Ok(true);
+    }
     fused_kernel(&k, p, out);
     Ok(true)
 }
