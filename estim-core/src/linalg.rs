@@ -6,6 +6,9 @@ use nalgebra::{Cholesky, Const, DefaultAllocator, Dim, OMatrix, RealField, SMatr
 
 use crate::error::FilterError;
 
+#[cfg(target_arch = "x86_64")]
+mod avx;
+
 /// Whether every entry is finite, without an early exit so the loop vectorises:
 /// `v − v` is 0 for finite v and NaN for NaN or ±∞, and NaN propagates through the sum.
 /// Eight independent accumulators over the entries in storage order (a single running
@@ -218,7 +221,29 @@ pub fn low_rank_update_mut<T, D, const N: usize>(
 /// vectorises), then mirrored onto the lower one. About half the multiply–adds of
 /// [`low_rank_update_mut`], and the result is exactly symmetric. The upper entries are
 /// the same numbers [`low_rank_update_mut`] gives (the `K B` terms first, `m` in order).
+/// In f64 on an x86-64 CPU with AVX2 (checked once, at run time), up to four rows of B
+/// take a form on 4-vectors: the same operations per entry, so the same numbers to the
+/// bit.
 pub fn symmetric_update_mut<T, D, const N: usize>(
+    p: &mut SMatrix<T, N, N>,
+    k: &OMatrix<T, Const<N>, D>,
+    b: &OMatrix<T, D, Const<N>>,
+    w: Option<&OMatrix<T, Const<N>, D>>,
+) where
+    T: RealField + Copy,
+    D: Dim,
+    DefaultAllocator: Allocator<Const<N>, D> + Allocator<D, Const<N>>,
+{
+    #[cfg(target_arch = "x86_64")]
+    if avx::symmetric_update(p, k, b, w) {
+        mirror_upper(p);
+        return;
+    }
+    symmetric_update_portable(p, k, b, w);
+}
+
+/// [`symmetric_update_mut`] in portable code (any scalar, any CPU).
+fn symmetric_update_portable<T, D, const N: usize>(
     p: &mut SMatrix<T, N, N>,
     k: &OMatrix<T, Const<N>, D>,
     b: &OMatrix<T, D, Const<N>>,
@@ -339,42 +364,59 @@ mod tests {
         assert_eq!(b, reference);
     }
 
-    fn check_symmetric_update<const M: usize>() {
+    fn check_symmetric_update<const N: usize, const M: usize>() {
         let f = |i: usize, j: usize, s: f64| ((i * 13 + j * 7) as f64 * s).sin();
-        let a = SMatrix::<f64, 7, 7>::from_fn(|i, j| f(i, j, 0.31));
+        let a = SMatrix::<f64, N, N>::from_fn(|i, j| f(i, j, 0.31));
         let p = a * a.transpose();
-        let k = SMatrix::<f64, 7, M>::from_fn(|i, j| f(i, j, 0.77));
-        let b = SMatrix::<f64, M, 7>::from_fn(|i, j| f(i, j, 1.9));
-        let w = SMatrix::<f64, 7, M>::from_fn(|i, j| f(i, j, 2.3));
+        let k = SMatrix::<f64, N, M>::from_fn(|i, j| f(i, j, 0.77));
+        let b = SMatrix::<f64, M, N>::from_fn(|i, j| f(i, j, 1.9));
+        let w = SMatrix::<f64, N, M>::from_fn(|i, j| f(i, j, 2.3));
         for second in [false, true] {
             let mut full = p;
             low_rank_update_mut(&mut full, &k, &b);
             if second {
                 low_rank_update_mut(&mut full, &w, &k.transpose());
             }
+            // The dispatched update (the vector form where the CPU has it) and the
+            // portable one.
             let mut sym = p;
             symmetric_update_mut(&mut sym, &k, &b, second.then_some(&w));
-            for c in 0..7 {
+            let mut portable = p;
+            symmetric_update_portable(&mut portable, &k, &b, second.then_some(&w));
+            for c in 0..N {
                 for r in 0..=c {
-                    assert_eq!(
-                        sym[(r, c)],
-                        full[(r, c)],
-                        "M = {M}: ({r}, {c}), second term {second}"
-                    );
-                    assert_eq!(sym[(c, r)], full[(r, c)], "M = {M}: mirror of ({r}, {c})");
+                    for (form, y) in [("dispatched", &sym), ("portable", &portable)] {
+                        assert_eq!(
+                            y[(r, c)],
+                            full[(r, c)],
+                            "{form}, N = {N}, M = {M}: ({r}, {c}), second term {second}"
+                        );
+                        assert_eq!(
+                            y[(c, r)],
+                            full[(r, c)],
+                            "{form}, N = {N}, M = {M}: mirror of ({r}, {c})"
+                        );
+                    }
                 }
             }
         }
     }
 
-    /// The upper triangle is the full update's to the bit, for every pass width.
+    /// The upper triangle is the full update's to the bit, for every pass width and
+    /// for sizes with and without a scalar tail in the vector form.
     #[test]
     fn symmetric_update_is_the_upper_triangle_of_the_full_update_mirrored() {
-        check_symmetric_update::<1>();
-        check_symmetric_update::<2>();
-        check_symmetric_update::<3>();
-        check_symmetric_update::<4>();
-        check_symmetric_update::<6>();
+        fn sizes<const M: usize>() {
+            check_symmetric_update::<3, M>();
+            check_symmetric_update::<7, M>();
+            check_symmetric_update::<15, M>();
+            check_symmetric_update::<16, M>();
+        }
+        sizes::<1>();
+        sizes::<2>();
+        sizes::<3>();
+        sizes::<4>();
+        sizes::<6>();
     }
 
     /// A single NaN or infinity anywhere is caught, in the chunks and in the remainder,

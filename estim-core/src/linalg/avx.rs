@@ -1,0 +1,127 @@
+//! [`symmetric_update_mut`](super::symmetric_update_mut) in f64 on 4-vectors, chosen
+//! at run time (pulp's `V3` token: AVX2 and FMA, checked once) for up to four rows of
+//! B. Each entry takes the same operations in the same order as the portable passes —
+//! a product, then a subtraction, never fused — so the results are the same to the
+//! bit (tested against them).
+//!
+//! A column's leading rows are updated four at a time. The last vector of a column may
+//! run past its diagonal into its lower part: those entries are overwritten by the
+//! mirror. Only rows past the last whole vector of the matrix (rows 12–14 of a 15×15)
+//! are left to a scalar tail.
+
+use core::any::Any;
+
+use nalgebra::allocator::Allocator;
+use nalgebra::{Const, DefaultAllocator, Dim, OMatrix, RealField, SMatrix};
+use pulp::{f64x4, x86::V3};
+
+/// Runs the vector update when `T` is `f64`, B has one to four rows and the CPU has
+/// AVX2 and FMA; returns whether it did (P is then updated on its upper triangle and
+/// part of its lower one, which the caller's mirror overwrites; else untouched).
+pub(super) fn symmetric_update<T, D, const N: usize>(
+    p: &mut SMatrix<T, N, N>,
+    k: &OMatrix<T, Const<N>, D>,
+    b: &OMatrix<T, D, Const<N>>,
+    w: Option<&OMatrix<T, Const<N>, D>>,
+) -> bool
+where
+    T: RealField + Copy,
+    D: Dim,
+    DefaultAllocator: Allocator<Const<N>, D> + Allocator<D, Const<N>>,
+{
+    let m = b.nrows();
+    let (Some(k), Some(b)) = (
+        (k as &dyn Any).downcast_ref::<OMatrix<f64, Const<N>, D>>(),
+        (b as &dyn Any).downcast_ref::<OMatrix<f64, D, Const<N>>>(),
+    ) else {
+        return false;
+    };
+    let w = match w {
+        None => None,
+        Some(w) => match (w as &dyn Any).downcast_ref::<OMatrix<f64, Const<N>, D>>() {
+            Some(w) => Some(w.as_slice()),
+            None => return false,
+        },
+    };
+    let Some(p) = (p as &mut dyn Any).downcast_mut::<SMatrix<f64, N, N>>() else {
+        return false;
+    };
+    let Some(simd) = V3::try_new() else {
+        return false;
+    };
+    let (k, b) = (k.as_slice(), b.as_slice());
+    match m {
+        1 => simd.vectorize(Update::<N, 1> { simd, p, k, b, w }),
+        2 => simd.vectorize(Update::<N, 2> { simd, p, k, b, w }),
+        3 => simd.vectorize(Update::<N, 3> { simd, p, k, b, w }),
+        4 => simd.vectorize(Update::<N, 4> { simd, p, k, b, w }),
+        _ => return false,
+    }
+    true
+}
+
+/// The update's arguments (K, B and W column-major); `call` runs inside
+/// `V3::vectorize`, compiled for AVX2 (everything it calls is inlined into it).
+struct Update<'a, const N: usize, const Q: usize> {
+    simd: V3,
+    p: &'a mut SMatrix<f64, N, N>,
+    k: &'a [f64],
+    b: &'a [f64],
+    w: Option<&'a [f64]>,
+}
+
+#[inline(always)]
+fn sub_products<const Q: usize>(
+    simd: V3,
+    mut x: f64x4,
+    cols: &[&[[f64; 4]]; Q],
+    v: usize,
+    scale: &[f64; Q],
+) -> f64x4 {
+    for q in 0..Q {
+        let prod = simd.mul_f64x4(pulp::cast(cols[q][v]), simd.splat_f64x4(scale[q]));
+        x = simd.sub_f64x4(x, prod);
+    }
+    x
+}
+
+impl<const N: usize, const Q: usize> pulp::NullaryFnOnce for Update<'_, N, Q> {
+    type Output = ();
+
+    #[inline(always)]
+    fn call(self) {
+        let Update { simd, p, k, b, w } = self;
+        // The columns of K and W, and their whole vectors.
+        let k_cols: [&[f64]; Q] = core::array::from_fn(|q| &k[q * N..(q + 1) * N]);
+        let k_vecs: [&[[f64; 4]]; Q] = core::array::from_fn(|q| pulp::as_arrays::<4, f64>(k_cols[q]).0);
+        let w_cols: Option<[&[f64]; Q]> = w.map(|w| core::array::from_fn(|q| &w[q * N..(q + 1) * N]));
+        let w_vecs: Option<[&[[f64; 4]]; Q]> =
+            w_cols.map(|w| core::array::from_fn(|q| pulp::as_arrays::<4, f64>(w[q]).0));
+        for (c, col) in p.as_mut_slice().chunks_exact_mut(N).enumerate() {
+            let bq: [f64; Q] = core::array::from_fn(|q| b[c * Q + q]);
+            let kc: [f64; Q] = core::array::from_fn(|q| k_cols[q][c]);
+            let (vecs, _) = pulp::as_arrays_mut::<4, f64>(col);
+            // The vectors over rows 0..=c, within the whole vectors of the column.
+            let covered = (c / 4 + 1).min(vecs.len());
+            for (v, x) in vecs.iter_mut().enumerate().take(covered) {
+                let mut y = sub_products(simd, pulp::cast(*x), &k_vecs, v, &bq);
+                if let Some(w_vecs) = &w_vecs {
+                    y = sub_products(simd, y, w_vecs, v, &kc);
+                }
+                *x = pulp::cast(y);
+            }
+            for i in 4 * covered..=c {
+                let mut x = col[i];
+                for q in 0..Q {
+                    x -= k_cols[q][i] * bq[q];
+                }
+                if let Some(w_cols) = &w_cols {
+                    for q in 0..Q {
+                        x -= w_cols[q][i] * kc[q];
+                    }
+                }
+                col[i] = x;
+            }
+        }
+    }
+}
