@@ -53,6 +53,22 @@ pub trait Manifold<T: RealField + Copy, const N: usize>: Clone + core::fmt::Debu
     /// Whether every number in the state is finite.
     fn is_finite(&self) -> bool;
 
+    /// `δ ↦ self ⊞ δ`, for many increments at one point (the sigma points of an
+    /// unscented transform). It must give exactly what [`Self::boxplus`] gives; a
+    /// manifold whose ⊞ evaluates something at the point (a metric scale) overrides it
+    /// to evaluate that once. The default calls [`Self::boxplus`].
+    fn boxplus_at(&self) -> impl Fn(&SVector<T, N>) -> Self + '_ {
+        move |delta| self.boxplus(delta)
+    }
+
+    /// `y ↦ y ⊟ self`, for many points against one reference (the deviations from a
+    /// mean). It must give exactly what [`Self::boxminus`] gives; a manifold whose ⊟
+    /// evaluates something at the reference (a metric scale) overrides it to evaluate
+    /// that once. The default calls [`Self::boxminus`].
+    fn boxminus_from(&self) -> impl Fn(&Self) -> SVector<T, N> + '_ {
+        move |y| y.boxminus(self)
+    }
+
     /// Reset Jacobian `G = ∂δ'/∂δ` of the error-state reset after injecting `injected`:
     /// with `x⁺ = x̂ ⊞ δ̂`, the new error is `δ' = (x̂ ⊞ δ) ⊟ x⁺`, and the covariance
     /// becomes `G P Gᵀ` (Solà, "Quaternion kinematics for the error-state Kalman
@@ -191,6 +207,21 @@ macro_rules! compound_state {
             fn is_finite(&self) -> bool {
                 true $(&& <$fty as $crate::Manifold<$t, $dim>>::is_finite(&self.$field))+
             }
+            // The parts' own ⊞ and ⊟ at a point, each prepared once.
+            fn boxplus_at(&self) -> impl Fn(&nalgebra::SVector<$t, { 0 $(+ $dim)+ }>) -> Self + '_ {
+                $( let $field = <$fty as $crate::Manifold<$t, $dim>>::boxplus_at(&self.$field); )+
+                move |delta| Self {
+                    $( $field: $field(&delta.fixed_rows::<$dim>(Self::$konst.start).into_owned()), )+
+                }
+            }
+            fn boxminus_from(&self) -> impl Fn(&Self) -> nalgebra::SVector<$t, { 0 $(+ $dim)+ }> + '_ {
+                $( let $field = <$fty as $crate::Manifold<$t, $dim>>::boxminus_from(&self.$field); )+
+                move |y| {
+                    let mut out = nalgebra::SVector::<$t, { 0 $(+ $dim)+ }>::zeros();
+                    $( out.fixed_rows_mut::<$dim>(Self::$konst.start).copy_from(&$field(&y.$field)); )+
+                    out
+                }
+            }
             fn reset_jacobian(
                 &self,
                 injected: &nalgebra::SVector<$t, { 0 $(+ $dim)+ }>,
@@ -270,13 +301,18 @@ mod tests {
         }
     }
 
-    /// G against its definition, then, for a fixed P (returned), the block-wise reset
-    /// against the dense `G P Gᵀ`, and exactly symmetric (the engines store it as it is).
-    fn check_blockwise_reset<S: Manifold<f64, 8>>(
+    /// ⊞ and ⊟ prepared at a point give exactly what ⊞ and ⊟ give; G against its
+    /// definition, then, for a fixed P (returned), the block-wise reset against the
+    /// dense `G P Gᵀ`, and exactly symmetric (the engines store it as it is).
+    fn check_blockwise_reset<S: Manifold<f64, 8> + PartialEq>(
         s: &S,
         d: &nalgebra::SVector<f64, 8>,
         phase: f64,
     ) -> Result<nalgebra::SMatrix<f64, 8, 8>, TestCaseError> {
+        let y = s.boxplus(d);
+        prop_assert_eq!(&s.boxplus_at()(d), &y);
+        prop_assert_eq!(s.boxminus_from()(&y), y.boxminus(s));
+        prop_assert_eq!(y.boxminus_from()(s), s.boxminus(&y));
         let g = s.reset_jacobian(d);
         prop_assert!((g - numerical_reset_jacobian(s, d)).abs().max() < 1e-6);
         let a = nalgebra::SMatrix::<f64, 8, 8>::from_fn(|i, j| ((i * 8 + j) as f64 * phase).sin());
@@ -312,6 +348,15 @@ mod tests {
         }
         fn reset_jacobian(&self, injected: &nalgebra::SVector<T, 2>) -> nalgebra::SMatrix<T, 2, 2> {
             nalgebra::SMatrix::from_diagonal(&self.boxplus(injected).scale().component_div(&self.scale()))
+        }
+        // The scale evaluated once, as a geodetic position's metric is.
+        fn boxplus_at(&self) -> impl Fn(&nalgebra::SVector<T, 2>) -> Self + '_ {
+            let s = self.scale();
+            move |delta| Scaled(self.0 + delta.component_div(&s))
+        }
+        fn boxminus_from(&self) -> impl Fn(&Self) -> nalgebra::SVector<T, 2> + '_ {
+            let s = self.scale();
+            move |y| (y.0 - self.0).component_mul(&s)
         }
     }
 

@@ -214,11 +214,12 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         let mut dp = [SVector::<T, N>::zeros(); N];
         let mut dm = [SVector::<T, N>::zeros(); N];
         let deviations = |mean: &S, dp: &mut [SVector<T, N>; N], dm: &mut [SVector<T, N>; N]| {
+            let from_mean = mean.boxminus_from();
             for j in 0..N {
-                dp[j] = plus[j].boxminus(mean);
-                dm[j] = minus[j].boxminus(mean);
+                dp[j] = from_mean(&plus[j]);
+                dm[j] = from_mean(&minus[j]);
             }
-            y0.boxminus(mean)
+            from_mean(y0)
         };
         let half = nalgebra::convert::<f64, T>(0.5);
         let mut previous: Option<T> = None;
@@ -265,10 +266,11 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         let y0 = model.propagate(x, u, dt)?;
         let mut plus: [S; N] = core::array::from_fn(|_| y0.clone());
         let mut minus: [S; N] = core::array::from_fn(|_| y0.clone());
+        let at_x = x.boxplus_at();
         for j in 0..N {
             let col: SVector<T, N> = offsets.column(j).into_owned();
-            plus[j] = model.propagate(&x.boxplus(&col), u, dt)?;
-            minus[j] = model.propagate(&x.boxplus(&(-col)), u, dt)?;
+            plus[j] = model.propagate(&at_x(&col), u, dt)?;
+            minus[j] = model.propagate(&at_x(&(-col)), u, dt)?;
         }
         let (mean, d0, dev_plus, dev_minus) = self.manifold_mean(&y0, &plus, &minus);
         if !mean.is_finite() {
@@ -343,10 +345,11 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
             let reference = src.reference(x)?;
             let mut d_plus = OMatrix::<T, Src::D, Const<N>>::zeros_generic(d, Const::<N>);
             let mut d_minus = OMatrix::<T, Src::D, Const<N>>::zeros_generic(d, Const::<N>);
+            let at_x = x.boxplus_at();
             for j in 0..N {
                 let col: SVector<T, N> = offsets.column(j).into_owned();
-                d_plus.set_column(j, &src.deviation(&reference, x, &x.boxplus(&col))?);
-                d_minus.set_column(j, &src.deviation(&reference, x, &x.boxplus(&(-col)))?);
+                d_plus.set_column(j, &src.deviation(&reference, x, &at_x(&col))?);
+                d_minus.set_column(j, &src.deviation(&reference, x, &at_x(&(-col)))?);
             }
             let w = &self.weights;
             // Centre deviation is 0 by construction, so its mean weight drops out.

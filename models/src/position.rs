@@ -128,21 +128,33 @@ impl<T: RealField + Copy> GeodeticPosition<T> {
 
 impl<T: RealField + Copy> Manifold<T, 3> for GeodeticPosition<T> {
     fn boxplus(&self, delta: &SVector<T, 3>) -> Self {
+        self.boxplus_at()(delta)
+    }
+
+    fn boxminus(&self, other: &Self) -> SVector<T, 3> {
+        other.boxminus_from()(self)
+    }
+
+    /// ⊞ with the metric scale of this point evaluated once.
+    fn boxplus_at(&self) -> impl Fn(&SVector<T, 3>) -> Self + '_ {
         let (sn, se) = self.metric_scale();
-        Self {
+        move |delta| Self {
             lat: self.lat + delta.x / sn,
             lon: wrap_angle(self.lon + delta.y / se),
             h: self.h - delta.z,
         }
     }
 
-    fn boxminus(&self, other: &Self) -> SVector<T, 3> {
-        let (sn, se) = other.metric_scale();
-        Vector3::new(
-            (self.lat - other.lat) * sn,
-            wrap_angle(self.lon - other.lon) * se,
-            other.h - self.h,
-        )
+    /// ⊟ with the metric scale of the reference (this point) evaluated once.
+    fn boxminus_from(&self) -> impl Fn(&Self) -> SVector<T, 3> + '_ {
+        let (sn, se) = self.metric_scale();
+        move |q| {
+            Vector3::new(
+                (q.lat - self.lat) * sn,
+                wrap_angle(q.lon - self.lon) * se,
+                self.h - q.h,
+            )
+        }
     }
 
     fn is_finite(&self) -> bool {
@@ -242,6 +254,16 @@ mod tests {
         let q = p.boxplus(&Vector3::new(0.0, 2000.0, 0.0));
         assert!(q.lon < 0.0);
         assert_relative_eq!(q.boxminus(&p), Vector3::new(0.0, 2000.0, 0.0), epsilon = 1e-6);
+    }
+
+    proptest! {
+        /// ⊞ and ⊟ prepared at a point (the metric scale evaluated once) give exactly
+        /// what ⊞ and ⊟ give.
+        #[test]
+        fn prepared_operators_are_the_operators(p in position(), q in position(), d in ned(1e4)) {
+            prop_assert_eq!(p.boxplus_at()(&d), p.boxplus(&d));
+            prop_assert_eq!(p.boxminus_from()(&q), q.boxminus(&p));
+        }
     }
 
     proptest! {
