@@ -38,6 +38,9 @@ use crate::model::{MeasurementModel, ProcessModel};
 use crate::observer::{Observer, PredictRecord};
 use crate::source::{cholesky_of, fixed, nis_of, symmetrize_d, HOp, Layout, Runtime, Source};
 
+#[cfg(target_arch = "x86_64")]
+mod avx;
+
 /// Configuration of the [`Ukf`] engine.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UkfConfig<T> {
@@ -277,29 +280,10 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
             return Err(FilterError::NonFinite("sigma-point mean"));
         }
         let w = &self.weights;
-        // P = w₀ d₀ d₀ᵀ + w Σ_j (d⁺_j d⁺_jᵀ + d⁻_j d⁻_jᵀ) + Q_d, accumulated column by
-        // column (column c gains `w d_c d` per deviation d, in a register-held N-vector:
-        // a loop of fixed length, which vectorises, where the upper part alone would
-        // be a short loop of varying length), then the upper triangle mirrored: exactly
-        // symmetric, without the N×N temporaries of each outer product.
+        // P = Q_d + w₀ d₀ d₀ᵀ + w Σ_j (d⁺_j d⁺_jᵀ + d⁻_j d⁻_jᵀ) on the upper triangle,
+        // mirrored: exactly symmetric.
         let mut p = q_d;
-        for c in 0..N {
-            let column = &mut p.as_mut_slice()[c * N..(c + 1) * N];
-            let mut acc = [T::zero(); N];
-            acc.copy_from_slice(column);
-            let mut add = |d: &SVector<T, N>, weight: T| {
-                let f = d[c] * weight;
-                for (o, &v) in acc.iter_mut().zip(d.as_slice()) {
-                    *o += v * f;
-                }
-            };
-            add(&d0, w.cov0);
-            for j in 0..N {
-                add(&dev_plus[j], w.other);
-                add(&dev_minus[j], w.other);
-            }
-            column.copy_from_slice(&acc);
-        }
+        accumulate_deviations(&mut p, &d0, w.cov0, &dev_plus, &dev_minus, w.other);
         mirror_upper(&mut p);
         let cross = with_cross.then(|| {
             let mut cross = SMatrix::<T, N, N>::zeros();
@@ -393,6 +377,56 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         }
         report_update(&mut self.observer, &self.belief, &outcome);
         Ok(outcome)
+    }
+}
+
+/// `P ← P + w₀ d₀ d₀ᵀ + w Σ_j (d⁺_j d⁺_jᵀ + d⁻_j d⁻_jᵀ)` on the upper triangle (the
+/// caller mirrors it), column by column: column c gains `d (d_c w)` per deviation d,
+/// the terms in that order. In f64 on an x86-64 CPU with AVX2 (checked once, at run
+/// time), for N ≤ 16, four rows at a time, the same numbers to the bit.
+fn accumulate_deviations<T: RealField + Copy, const N: usize>(
+    p: &mut SMatrix<T, N, N>,
+    d0: &SVector<T, N>,
+    w0: T,
+    plus: &[SVector<T, N>; N],
+    minus: &[SVector<T, N>; N],
+    w: T,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if avx::accumulate_upper(p, d0, w0, plus, minus, w) {
+        return;
+    }
+    accumulate_deviations_portable(p, d0, w0, plus, minus, w);
+}
+
+/// [`accumulate_deviations`] in portable code: each column over all N rows in a
+/// register-held N-vector (a loop of fixed length, which vectorises, where the upper
+/// part alone would be a short loop of varying length), without the N×N temporaries
+/// of each outer product.
+fn accumulate_deviations_portable<T: RealField + Copy, const N: usize>(
+    p: &mut SMatrix<T, N, N>,
+    d0: &SVector<T, N>,
+    w0: T,
+    plus: &[SVector<T, N>; N],
+    minus: &[SVector<T, N>; N],
+    w: T,
+) {
+    for c in 0..N {
+        let column = &mut p.as_mut_slice()[c * N..(c + 1) * N];
+        let mut acc = [T::zero(); N];
+        acc.copy_from_slice(column);
+        let mut add = |d: &SVector<T, N>, weight: T| {
+            let f = d[c] * weight;
+            for (o, &v) in acc.iter_mut().zip(d.as_slice()) {
+                *o += v * f;
+            }
+        };
+        add(d0, w0);
+        for (dp, dm) in plus.iter().zip(minus) {
+            add(dp, w);
+            add(dm, w);
+        }
+        column.copy_from_slice(&acc);
     }
 }
 
