@@ -11,16 +11,28 @@ mod avx;
 
 /// Whether every entry is finite, without an early exit so the loop vectorises:
 /// `v − v` is 0 for finite v and NaN for NaN or ±∞, and NaN propagates through the sum.
-/// Eight independent accumulators over the entries in storage order (a single running
-/// sum would be one dependency chain of R·C additions), whatever R is. Fewer than 16
-/// entries are tested one by one over the slice (the accumulators would cost more
-/// than they save).
-#[allow(clippy::eq_op)] // `v - v` is the finiteness test, not a mistake.
+/// Fewer than 16 entries are tested one by one over the slice (the accumulators would
+/// cost more than they save); f64 on an x86-64 CPU with AVX2 (checked once, at run
+/// time) sums in sixteen lanes of 4-vectors.
 pub fn all_finite<T: RealField + Copy, const R: usize, const C: usize>(a: &SMatrix<T, R, C>) -> bool {
     const LANES: usize = 8;
     if R * C < 2 * LANES {
         return a.as_slice().iter().all(|v| v.is_finite());
     }
+    // f64 on a CPU with AVX2 (checked once, at run time): the same test on 4-vectors.
+    #[cfg(target_arch = "x86_64")]
+    if let Some(finite) = avx::all_finite(a) {
+        return finite;
+    }
+    all_finite_portable(a)
+}
+
+/// [`all_finite`] in portable code, for 16 entries or more: eight independent
+/// accumulators over the entries in storage order (a single running sum would be one
+/// dependency chain of R·C additions), whatever R is.
+#[allow(clippy::eq_op)] // `v - v` is the finiteness test, not a mistake.
+fn all_finite_portable<T: RealField + Copy, const R: usize, const C: usize>(a: &SMatrix<T, R, C>) -> bool {
+    const LANES: usize = 8;
     let mut acc = [T::zero(); LANES];
     let mut chunks = a.as_slice().chunks_exact(LANES);
     for chunk in &mut chunks {
@@ -426,15 +438,27 @@ mod tests {
         fn check<const R: usize, const C: usize>() {
             let a = SMatrix::<f64, R, C>::from_fn(|i, j| (i as f64 - 2.5) * 1e300 + j as f64);
             assert!(all_finite(&a));
+            let large = R * C >= 16;
+            assert!(!large || all_finite_portable(&a));
             for k in 0..R * C {
                 for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
                     let mut b = a;
                     b.as_mut_slice()[k] = bad;
                     assert!(!all_finite(&b), "{R}×{C}: {bad} at {k}");
+                    assert!(
+                        !large || !all_finite_portable(&b),
+                        "{R}×{C}, portable: {bad} at {k}"
+                    );
                 }
             }
         }
+        // The vector form's groups of four vectors, its last vectors and its scalar
+        // tail; the portable form's chunks and remainder.
         check::<15, 15>();
+        check::<16, 1>();
+        check::<17, 1>();
+        check::<5, 5>();
+        check::<4, 7>();
         check::<3, 7>();
         check::<4, 4>();
         check::<3, 5>();

@@ -1,6 +1,7 @@
+//! [`all_finite`](super::all_finite) and
 //! [`symmetric_update_mut`](super::symmetric_update_mut) in f64 on 4-vectors, chosen
-//! at run time (pulp's `V3` token: AVX2 and FMA, checked once) for up to four rows of
-//! B. Each entry takes the same operations in the same order as the portable passes —
+//! at run time (pulp's `V3` token: AVX2 and FMA, checked once); the update for up to
+//! four rows of B. Each entry takes the same operations in the same order as the portable passes —
 //! a product, then a subtraction, never fused — so the results are the same to the
 //! bit (tested against them).
 //!
@@ -14,6 +15,57 @@ use core::any::Any;
 use nalgebra::allocator::Allocator;
 use nalgebra::{Const, DefaultAllocator, Dim, OMatrix, RealField, SMatrix};
 use pulp::{f64x4, x86::V3};
+
+/// [`all_finite`](super::all_finite) for f64 on a CPU with AVX2: `v − v` summed in
+/// sixteen lanes (0 for finite entries, NaN for NaN or ±∞, which propagates); `None`
+/// for other scalars and CPUs.
+#[allow(clippy::eq_op)] // `v - v` is the finiteness test, not a mistake.
+pub(super) fn all_finite<T: RealField + Copy, const R: usize, const C: usize>(
+    a: &SMatrix<T, R, C>,
+) -> Option<bool> {
+    let a = (a as &dyn Any).downcast_ref::<SMatrix<f64, R, C>>()?;
+    let simd = V3::try_new()?;
+    Some(simd.vectorize(Finite {
+        simd,
+        a: a.as_slice(),
+    }))
+}
+
+/// The check's argument; `call` runs inside `V3::vectorize`, compiled for AVX2.
+struct Finite<'a> {
+    simd: V3,
+    a: &'a [f64],
+}
+
+impl pulp::NullaryFnOnce for Finite<'_> {
+    type Output = bool;
+
+    #[inline(always)]
+    #[allow(clippy::eq_op)]
+    fn call(self) -> bool {
+        let Finite { simd, a } = self;
+        let (vecs, rest) = pulp::as_arrays::<4, f64>(a);
+        let (groups, last) = pulp::as_arrays::<4, [f64; 4]>(vecs);
+        let zero = simd.splat_f64x4(0.0);
+        let mut acc = [zero; 4];
+        for group in groups {
+            for (s, v) in acc.iter_mut().zip(group) {
+                let v: f64x4 = pulp::cast(*v);
+                *s = simd.add_f64x4(*s, simd.sub_f64x4(v, v));
+            }
+        }
+        for (s, v) in acc.iter_mut().zip(last) {
+            let v: f64x4 = pulp::cast(*v);
+            *s = simd.add_f64x4(*s, simd.sub_f64x4(v, v));
+        }
+        let sum = simd.add_f64x4(simd.add_f64x4(acc[0], acc[1]), simd.add_f64x4(acc[2], acc[3]));
+        let mut total = (sum.0 + sum.1) + (sum.2 + sum.3);
+        for &v in rest {
+            total += v - v;
+        }
+        total == 0.0
+    }
+}
 
 /// Runs the vector update when `T` is `f64`, B has one to four rows and the CPU has
 /// AVX2 and FMA; returns whether it did (P is then updated on its upper triangle and
