@@ -187,6 +187,17 @@ fn m_row<const I: usize, const SECOND: bool>(simd: V3, k: &StepBlocks<f64>, pp: 
     }
 }
 
+/// Rows 0–7 of column m of a block column of E whose δp block (second order only) is
+/// `p` and δv block is `v`.
+#[inline(always)]
+fn pv_rows(p: &nalgebra::Matrix3<f64>, v: &nalgebra::Matrix3<f64>, m: usize, second: bool) -> [f64x4; 2] {
+    let s = |x: f64| if second { x } else { 0.0 };
+    [
+        f64x4(s(p[(0, m)]), s(p[(1, m)]), s(p[(2, m)]), v[(0, m)]),
+        f64x4(v[(1, m)], v[(2, m)], 0.0, 0.0),
+    ]
+}
+
 /// Column K of E = Φ − I, padded (zero for K < 3).
 #[inline(always)]
 fn e_col<const K: usize, const SECOND: bool>(k: &StepBlocks<f64>) -> Padded {
@@ -198,29 +209,13 @@ fn e_col<const K: usize, const SECOND: bool>(k: &StepBlocks<f64>) -> Padded {
             pulp::bytemuck::cast_mut::<Padded, [f64; 16]>(&mut c)[m] = k.dt;
             c
         }
-        2 => [
-            f64x4(
-                s(k.p_phi[(0, m)]),
-                s(k.p_phi[(1, m)]),
-                s(k.p_phi[(2, m)]),
-                k.v_phi[(0, m)],
-            ),
-            f64x4(k.v_phi[(1, m)], k.v_phi[(2, m)], 0.0, 0.0),
-            Z,
-            Z,
-        ],
+        2 => {
+            let [v0, v1] = pv_rows(&k.p_phi, &k.v_phi, m, SECOND);
+            [v0, v1, Z, Z]
+        }
         3 => {
-            let mut c = [
-                f64x4(
-                    s(k.p_ba[(0, m)]),
-                    s(k.p_ba[(1, m)]),
-                    s(k.p_ba[(2, m)]),
-                    k.v_ba[(0, m)],
-                ),
-                f64x4(k.v_ba[(1, m)], k.v_ba[(2, m)], 0.0, 0.0),
-                Z,
-                Z,
-            ];
+            let [v0, v1] = pv_rows(&k.p_ba, &k.v_ba, m, SECOND);
+            let mut c = [v0, v1, Z, Z];
             pulp::bytemuck::cast_mut::<Padded, [f64; 16]>(&mut c)[K] = k.diag_a[m] - 1.0;
             c
         }
