@@ -182,7 +182,13 @@ fn m_row<const I: usize, const SECOND: bool>(simd: V3, k: &StepBlocks<f64>, pp: 
         ),
         b => {
             let d = simd.splat_f64x4(if b == 3 { k.diag_a[i] } else { k.diag_g[i] });
-            pp[I].map(|x| simd.mul_f64x4(d, x))
+            // (A loop, not a closure: closures are not compiled for the caller's
+            // target features.)
+            let mut row = pp[I];
+            for x in row.iter_mut() {
+                *x = simd.mul_f64x4(d, *x);
+            }
+            row
         }
     }
 }
