@@ -247,14 +247,17 @@ pub fn symmetric_update_mut<T, D, const N: usize>(
     DefaultAllocator: Allocator<Const<N>, D> + Allocator<D, Const<N>>,
 {
     #[cfg(target_arch = "x86_64")]
-    if avx::symmetric_update(p, k, b, w) {
-        mirror_upper(p);
-        return;
+    let done = avx::symmetric_update(p, k, b, w);
+    #[cfg(not(target_arch = "x86_64"))]
+    let done = false;
+    if !done {
+        symmetric_update_portable(p, k, b, w);
     }
-    symmetric_update_portable(p, k, b, w);
+    mirror_upper(p);
 }
 
-/// [`symmetric_update_mut`] in portable code (any scalar, any CPU).
+/// The upper triangle of [`symmetric_update_mut`] in portable code (any scalar, any
+/// CPU); the caller mirrors it.
 fn symmetric_update_portable<T, D, const N: usize>(
     p: &mut SMatrix<T, N, N>,
     k: &OMatrix<T, Const<N>, D>,
@@ -290,7 +293,6 @@ fn symmetric_update_portable<T, D, const N: usize>(
             }
         }
     }
-    mirror_upper(p);
 }
 
 /// `A ← triu(A) + triu(A, 1)ᵀ`: the strict upper triangle copied onto the lower one,
@@ -395,6 +397,7 @@ mod tests {
             symmetric_update_mut(&mut sym, &k, &b, second.then_some(&w));
             let mut portable = p;
             symmetric_update_portable(&mut portable, &k, &b, second.then_some(&w));
+            mirror_upper(&mut portable);
             for c in 0..N {
                 for r in 0..=c {
                     for (form, y) in [("dispatched", &sym), ("portable", &portable)] {

@@ -1,9 +1,9 @@
 //! [`all_finite`](super::all_finite) and
 //! [`symmetric_update_mut`](super::symmetric_update_mut) in f64 on 4-vectors, chosen
 //! at run time (pulp's `V3` token: AVX2 and FMA, checked once); the update for up to
-//! four rows of B. Each entry takes the same operations in the same order as the portable passes —
-//! a product, then a subtraction, never fused — so the results are the same to the
-//! bit (tested against them).
+//! four rows of B. Each entry takes the same operations in the same order as the
+//! portable passes — a product, then a subtraction, never fused — so the results are
+//! the same to the bit (tested against them).
 //!
 //! A column's leading rows are updated four at a time. The last vector of a column may
 //! run past its diagonal into its lower part: those entries are overwritten by the

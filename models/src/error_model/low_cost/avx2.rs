@@ -19,7 +19,8 @@
 //!    rest of Q_c is added to the diagonal blocks, and the strict upper triangle is
 //!    copied from the lower one: exactly symmetric, every entry written.
 //!
-//! Every product is a fused multiply–add of 4-vectors, and no 3×3 block is formed.
+//! The products of steps 1 and 2 are 4-vector operations (fused multiply–adds; the
+//! bias rows of M plain products), and no 3×3 block is formed.
 
 use core::any::Any;
 
