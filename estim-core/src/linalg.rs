@@ -130,6 +130,66 @@ pub fn cholesky<T: RealField + Copy, const N: usize>(
     Cholesky::new(*a).ok_or(FilterError::Factorisation { what })
 }
 
+/// Lower-triangular L with `L Lᵀ = A` for a symmetric positive-definite `A` (only its
+/// lower triangle is read), or a typed error: [`FilterError::NonFinite`] for NaN/∞
+/// entries, [`FilterError::Factorisation`] at a pivot that is not positive.
+///
+/// The column-oriented ("gaxpy") recursion of Golub & Van Loan, *Matrix
+/// Computations*, 4th ed., Alg. 4.2.2: column j is `v = A_{j:N,j} − Σ_{k<j} L_{jk}
+/// L_{j:N,k}` (each term a contiguous column, so the loop vectorises), then `L_{j:N,j}
+/// = v / √v₀`. It equals [`cholesky`]'s factor to rounding and is cheaper for the
+/// fixed sizes here (the UKF factors P at every step).
+pub fn cholesky_factor<T: RealField + Copy, const N: usize>(
+    a: &SMatrix<T, N, N>,
+    what: &'static str,
+) -> Result<SMatrix<T, N, N>, FilterError> {
+    if !all_finite(a) {
+        return Err(FilterError::NonFinite(what));
+    }
+    let mut l = SMatrix::<T, N, N>::zeros();
+    #[cfg(target_arch = "x86_64")]
+    if let Some(factored) = avx::cholesky_factor(a, &mut l) {
+        return if factored {
+            Ok(l)
+        } else {
+            Err(FilterError::Factorisation { what })
+        };
+    }
+    cholesky_factor_portable(&mut l, a, what)?;
+    Ok(l)
+}
+
+/// [`cholesky_factor`] in portable code, into `l` (zero on entry).
+fn cholesky_factor_portable<T: RealField + Copy, const N: usize>(
+    l: &mut SMatrix<T, N, N>,
+    a: &SMatrix<T, N, N>,
+    what: &'static str,
+) -> Result<(), FilterError> {
+    let values = l.as_mut_slice();
+    for j in 0..N {
+        let (done, rest) = values.split_at_mut(j * N);
+        let column = &mut rest[j..N];
+        column.copy_from_slice(&a.as_slice()[j * N + j..(j + 1) * N]);
+        for k in 0..j {
+            let previous = &done[k * N + j..(k + 1) * N];
+            let f = previous[0];
+            for (c, &v) in column.iter_mut().zip(previous) {
+                *c -= v * f;
+            }
+        }
+        let pivot = column[0];
+        if pivot <= T::zero() || !pivot.is_finite() {
+            return Err(FilterError::Factorisation { what });
+        }
+        let d = pivot.sqrt();
+        column[0] = d;
+        for c in &mut column[1..] {
+            *c /= d;
+        }
+    }
+    Ok(())
+}
+
 /// Lower-triangular L with `L Lᵀ = A` for a symmetric positive **semi**-definite `A`,
 /// e.g. a covariance with a state known exactly (which [`validate_covariance`] admits
 /// but [`cholesky`] refuses).
@@ -376,6 +436,91 @@ mod tests {
         let mut b = a;
         symmetrize_mut(&mut b);
         assert_eq!(b, reference);
+    }
+
+    fn check_cholesky_factor<const N: usize>(seed: f64) {
+        // D (G Gᵀ + I/2) D with scales D over four decades, as a covariance has.
+        let g = SMatrix::<f64, N, N>::from_fn(|i, j| ((i * 13 + j * 7) as f64 * seed).sin());
+        let d = SMatrix::<f64, N, N>::from_fn(|i, j| if i == j { 10f64.powi(i as i32 % 4 - 2) } else { 0.0 });
+        let a = d * (g * g.transpose() + SMatrix::<f64, N, N>::identity() * 0.5) * d;
+        let reference = Cholesky::new(a).unwrap().unpack();
+        // The dispatched factor (the vector form where the CPU has it) and the portable
+        // one.
+        let mut portable = SMatrix::<f64, N, N>::zeros();
+        cholesky_factor_portable(&mut portable, &a, "A").unwrap();
+        for l in [cholesky_factor(&a, "A").unwrap(), portable] {
+            check_factor(&l, &reference, &a);
+        }
+    }
+
+    fn check_factor<const N: usize>(
+        l: &SMatrix<f64, N, N>,
+        reference: &SMatrix<f64, N, N>,
+        a: &SMatrix<f64, N, N>,
+    ) {
+        for c in 0..N {
+            for r in 0..N {
+                if r < c {
+                    assert_eq!(l[(r, c)], 0.0, "N = {N}: upper entry ({r}, {c})");
+                } else {
+                    let scale = reference.column(c).amax();
+                    assert!(
+                        (l[(r, c)] - reference[(r, c)]).abs() <= 1e-12 * scale,
+                        "N = {N}: ({r}, {c}) {} against nalgebra's {}",
+                        l[(r, c)],
+                        reference[(r, c)]
+                    );
+                }
+            }
+        }
+        let rebuilt = l * l.transpose();
+        assert!((rebuilt - a).amax() <= 1e-13 * a.amax(), "N = {N}");
+    }
+
+    #[test]
+    fn cholesky_factor_is_nalgebras_to_rounding_and_refuses_what_it_cannot_factor() {
+        for seed in [0.31, 0.77, 1.9] {
+            check_cholesky_factor::<1>(seed);
+            check_cholesky_factor::<3>(seed);
+            check_cholesky_factor::<15>(seed);
+            check_cholesky_factor::<16>(seed);
+        }
+        // Only the lower triangle is read.
+        let a = Matrix2::new(4.0, f64::MAX, 2.0, 5.0);
+        assert_eq!(
+            cholesky_factor(&a, "A").unwrap(),
+            Matrix2::new(2.0, 0.0, 1.0, 2.0)
+        );
+        for (bad, error) in [
+            (
+                Matrix2::new(1.0, 2.0, 2.0, 1.0),
+                FilterError::Factorisation { what: "A" },
+            ),
+            (
+                Matrix2::new(1.0, 1.0, 1.0, 1.0),
+                FilterError::Factorisation { what: "A" },
+            ),
+            (
+                Matrix2::new(-1.0, 0.0, 0.0, 1.0),
+                FilterError::Factorisation { what: "A" },
+            ),
+            (Matrix2::new(1.0, 0.0, f64::NAN, 1.0), FilterError::NonFinite("A")),
+        ] {
+            assert_eq!(cholesky_factor(&bad, "A"), Err(error.clone()), "{bad}");
+            if error != FilterError::NonFinite("A") {
+                let mut l = Matrix2::zeros();
+                assert_eq!(cholesky_factor_portable(&mut l, &bad, "A"), Err(error), "{bad}");
+            }
+        }
+        // A pivot that fails past the first vector of four rows.
+        let mut late = SMatrix::<f64, 15, 15>::identity();
+        late[(13, 13)] = -1e-3;
+        for l in [cholesky_factor(&late, "A"), {
+            let mut l = SMatrix::zeros();
+            cholesky_factor_portable(&mut l, &late, "A").map(|()| l)
+        }] {
+            assert_eq!(l, Err(FilterError::Factorisation { what: "A" }));
+        }
     }
 
     fn check_symmetric_update<const N: usize, const M: usize>() {

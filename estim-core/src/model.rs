@@ -124,6 +124,23 @@ pub trait ProcessModel<T: RealField + Copy, const N: usize> {
         None
     }
 
+    /// `x ↦ f(x, u, Δt)` for many states over one input and step (the sigma points of
+    /// an unscented transform). It must give exactly what [`Self::propagate`] gives; a
+    /// model whose propagation evaluates something that depends on `u` and `dt` only
+    /// (a bias decay `e^{−Δt/τ}`) overrides it to evaluate that once. The default calls
+    /// [`Self::propagate`]. (`Self: Sized` keeps the trait usable as `dyn
+    /// ProcessModel`.)
+    fn propagator<'a>(
+        &'a self,
+        u: &'a Self::Input,
+        dt: T,
+    ) -> impl Fn(&Self::State) -> Result<Self::State, ModelError> + 'a
+    where
+        Self: Sized,
+    {
+        move |x| self.propagate(x, u, dt)
+    }
+
     /// A fused step: the propagated state, and `Φ P Φᵀ + Q_d` of the step from `x`
     /// over `u`, `dt` computed from the model's own block structure without forming Φ
     /// and Q_d as N×N matrices, written into every entry of `out` and exactly symmetric
@@ -254,5 +271,32 @@ pub trait MeasurementModel<T: RealField + Copy, const N: usize, const M: usize> 
         Self: Sized,
     {
         crate::dynamic::Bound::new(self, z, ctx)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix2, Vector2};
+
+    struct Drift;
+
+    impl ProcessModel<f64, 2> for Drift {
+        type State = Vector2<f64>;
+        type Input = f64;
+        fn propagate(&self, x: &Vector2<f64>, u: &f64, dt: f64) -> Result<Vector2<f64>, ModelError> {
+            Ok(Vector2::new(x[0] + dt * x[1], x[1] + dt * u))
+        }
+        fn discretise(&self, _: &Vector2<f64>, _: &f64, dt: f64) -> Result<Discrete<f64, 2>, ModelError> {
+            Ok(Discrete::numerical(Matrix2::identity() * dt))
+        }
+    }
+
+    #[test]
+    fn a_process_model_stays_usable_as_a_trait_object() {
+        let model: &dyn ProcessModel<f64, 2, State = Vector2<f64>, Input = f64> = &Drift;
+        let x = Vector2::new(1.0, 2.0);
+        assert_eq!(model.propagate(&x, &0.5, 0.1).unwrap(), Vector2::new(1.2, 2.05));
+        assert_eq!(Drift.propagator(&0.5, 0.1)(&x).unwrap(), Vector2::new(1.2, 2.05));
     }
 }

@@ -32,7 +32,7 @@ use crate::estimator::{
     check_dt, check_noise, inject, Belief, DynUpdateOutcome, Estimator, Outcome, UpdateOutcome,
 };
 use crate::gate::Gate;
-use crate::linalg::{cholesky, mirror_upper, psd_cholesky_factor, symmetrize_mut};
+use crate::linalg::{cholesky_factor, mirror_upper, psd_cholesky_factor, symmetrize_mut};
 use crate::manifold::Manifold;
 use crate::model::{MeasurementModel, ProcessModel};
 use crate::observer::{Observer, PredictRecord};
@@ -189,8 +189,8 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
     /// `Factorisation { what: "P" }` while the EKF ran it.)
     fn sigma_offsets(&self, what: &'static str) -> Result<SMatrix<T, N, N>, FilterError> {
         let p = self.belief.covariance();
-        let l = match cholesky(p, what) {
-            Ok(chol) => chol.unpack(),
+        let l = match cholesky_factor(p, what) {
+            Ok(l) => l,
             Err(FilterError::Factorisation { .. }) => psd_cholesky_factor(p, what)?,
             Err(e) => return Err(e),
         };
@@ -266,14 +266,23 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         let offsets = self.sigma_offsets("P")?;
         let q_d = model.discretise(x, u, dt)?.noise;
         check_noise(&q_d, "Q_d")?;
-        let y0 = model.propagate(x, u, dt)?;
-        let mut plus: [S; N] = core::array::from_fn(|_| y0.clone());
-        let mut minus: [S; N] = core::array::from_fn(|_| y0.clone());
+        let f = model.propagator(u, dt);
+        let y0 = f(x)?;
         let at_x = x.boxplus_at();
-        for j in 0..N {
-            let col: SVector<T, N> = offsets.column(j).into_owned();
-            plus[j] = model.propagate(&at_x(&col), u, dt)?;
-            minus[j] = model.propagate(&at_x(&(-col)), u, dt)?;
+        // Each point written once; the first failure is reported (the points after it
+        // are then placeholders, never read).
+        let mut failed = None;
+        let mut point = |delta: &SVector<T, N>| match failed {
+            Some(_) => y0.clone(),
+            None => f(&at_x(delta)).unwrap_or_else(|e| {
+                failed = Some(e);
+                y0.clone()
+            }),
+        };
+        let plus: [S; N] = core::array::from_fn(|j| point(&offsets.column(j).into_owned()));
+        let minus: [S; N] = core::array::from_fn(|j| point(&-offsets.column(j)));
+        if let Some(e) = failed {
+            return Err(e.into());
         }
         let (mean, d0, dev_plus, dev_minus) = self.manifold_mean(&y0, &plus, &minus);
         if !mean.is_finite() {

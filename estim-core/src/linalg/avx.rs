@@ -177,3 +177,89 @@ impl<const N: usize, const Q: usize> pulp::NullaryFnOnce for Update<'_, N, Q> {
         }
     }
 }
+
+/// [`cholesky_factor`](super::cholesky_factor) for f64, N ≤ 16, on a CPU with AVX2:
+/// the same column recursion, each column of L kept padded to sixteen rows, its terms
+/// `L_{jk} L_{:,k}` subtracted (fused) from the vector holding row j on; `None` for
+/// other scalars, sizes and CPUs, else whether every pivot was positive (`l` is then
+/// the factor, else partly written). `a` is finite (the caller checked).
+pub(super) fn cholesky_factor<T: RealField + Copy, const N: usize>(
+    a: &SMatrix<T, N, N>,
+    l: &mut SMatrix<T, N, N>,
+) -> Option<bool> {
+    if N == 0 || N > 16 {
+        return None;
+    }
+    let a = (a as &dyn Any).downcast_ref::<SMatrix<f64, N, N>>()?;
+    let l = (l as &mut dyn Any).downcast_mut::<SMatrix<f64, N, N>>()?;
+    let simd = V3::try_new()?;
+    Some(simd.vectorize(Factor { simd, a, l }))
+}
+
+/// The factorisation's arguments; `call` runs inside `V3::vectorize`, compiled for
+/// AVX2.
+struct Factor<'a, const N: usize> {
+    simd: V3,
+    a: &'a SMatrix<f64, N, N>,
+    l: &'a mut SMatrix<f64, N, N>,
+}
+
+impl<const N: usize> pulp::NullaryFnOnce for Factor<'_, N> {
+    type Output = bool;
+
+    #[inline(always)]
+    fn call(self) -> bool {
+        use pulp::Simd;
+        let Factor { simd, a, l } = self;
+        let vectors = N.div_ceil(4);
+        // A's columns padded to sixteen rows, factored in place into L's.
+        let mut columns = [[0.0; 16]; N];
+        for (column, source) in columns.iter_mut().zip(a.as_slice().chunks_exact(N)) {
+            column[..N].copy_from_slice(source);
+        }
+        for j in 0..N {
+            let (done, rest) = columns.split_at_mut(j);
+            let mut v: [f64x4; 4] = pulp::cast(rest[0]);
+            let first = j / 4;
+            for column in done.iter() {
+                let f = simd.splat_f64x4(column[j]);
+                let column: [f64x4; 4] = pulp::cast(*column);
+                for q in first..vectors {
+                    v[q] = simd.negate_mul_add_f64x4(column[q], f, v[q]);
+                }
+            }
+            let pivot: [f64; 4] = pulp::cast(v[first]);
+            let pivot = pivot[j % 4];
+            if pivot <= 0.0 || !pivot.is_finite() {
+                return false;
+            }
+            let d = pivot.sqrt();
+            let dv = simd.splat_f64x4(d);
+            for x in &mut v[first..vectors] {
+                *x = simd.div_f64s(*x, dv);
+            }
+            let zero = simd.splat_f64x4(0.0);
+            // Zeros above row j, the pivot's root on it. (Written out: loops here
+            // become calls to memset.)
+            match first {
+                0 => {}
+                1 => v[0] = zero,
+                2 => [v[0], v[1]] = [zero; 2],
+                _ => [v[0], v[1], v[2]] = [zero; 3],
+            }
+            let mut head: [f64; 4] = pulp::cast(v[first]);
+            match j % 4 {
+                0 => head[0] = d,
+                1 => [head[0], head[1]] = [0.0, d],
+                2 => [head[0], head[1], head[2]] = [0.0, 0.0, d],
+                _ => head = [0.0, 0.0, 0.0, d],
+            }
+            v[first] = pulp::cast(head);
+            rest[0] = pulp::cast(v);
+        }
+        for (target, column) in l.as_mut_slice().chunks_exact_mut(N).zip(&columns) {
+            target.copy_from_slice(&column[..N]);
+        }
+        true
+    }
+}

@@ -559,6 +559,21 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> ProcessModel<T, 15> for PhiAngle
         Ok(self.decay_biases(next, dt))
     }
 
+    /// [`propagate`](Self::propagate) with the bias decays `e^{−Δt/τ}` evaluated once.
+    fn propagator<'a>(
+        &'a self,
+        u: &'a U,
+        dt: T,
+    ) -> impl Fn(&InsState<T>) -> Result<InsState<T>, ModelError> + 'a {
+        let (decay_a, decay_g) = (self.noise.accel_bias.decay(dt), self.noise.gyro_bias.decay(dt));
+        move |x| {
+            let mut next = step(&self.mechanization, x, u, dt)?;
+            next.b_a = next.b_a.component_mul(&decay_a);
+            next.b_g = next.b_g.component_mul(&decay_g);
+            Ok(next)
+        }
+    }
+
     /// Φ and Q_d from one linearisation ([`Self::discrete`]), with the structured
     /// covariance step: [`low_cost_covariance_step`] for the low-cost terms,
     /// [`structured_covariance_step`] otherwise.
@@ -644,6 +659,45 @@ mod tests {
         ));
         let e: ModelError = ErrorModelError::InvalidTimeStep(0.0).into();
         assert!(matches!(e, ModelError::Domain(_)));
+    }
+
+    #[test]
+    fn the_propagator_is_propagate_to_the_bit() {
+        use crate::strapdown::ImuRates;
+        use estim_core::ProcessModel;
+        let x = InsState {
+            b_a: Vector3::new(0.02, -0.01, 0.03),
+            b_g: Vector3::new(1e-3, -2e-3, 5e-4),
+            ..InsState::new(
+                crate::position::GeodeticPosition::new(0.9, 0.1, 50.0),
+                Vector3::new(1.0, 0.5, 0.0),
+                nalgebra::UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3),
+            )
+        };
+        let u = ImuInterval::constant(ImuRates::new(
+            Vector3::new(0.1, 0.6, 0.0),
+            Vector3::new(0.5, 0.2, -9.8),
+        ));
+        let markov = BiasModel::GaussMarkov {
+            sigma: Vector3::repeat(1e-3),
+            tau: Vector3::new(100.0, 300.0, 100.0),
+        };
+        let walk = BiasModel::RandomWalk {
+            density: Vector3::repeat(1e-4),
+        };
+        for (accel, gyro) in [(markov, walk), (walk, markov), (markov, markov)] {
+            let noise = ImuNoise::isotropic(1e-3, 1e-2, accel, gyro);
+            for model in [
+                PhiAngleModel::low_cost(noise).unwrap(),
+                PhiAngleModel::full(GravityModel::Wgs84, noise).unwrap(),
+            ] {
+                let f = model.propagator(&u, 0.01);
+                assert_eq!(f(&x).unwrap(), model.propagate(&x, &u, 0.01).unwrap());
+                let mut bad = x;
+                bad.v_n.y = f64::NAN;
+                assert!(f(&bad).is_err());
+            }
+        }
     }
 
     #[test]
