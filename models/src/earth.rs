@@ -178,10 +178,56 @@ pub(crate) fn transport_rate_n_trig<T: RealField + Copy>(
     Vector3::new(v_n.y / re_h, -v_n.x / rn_h, -v_n.y * tan_lat / re_h)
 }
 
+/// `sin(φ + δ)`, `cos(φ + δ)` from `sin φ`, `cos φ` by the angle-addition formulas,
+/// with `sin δ`, `cos δ` from their Taylor series to δ⁵ and δ⁶, for |δ| < 2⁻¹⁰ rad
+/// (the series' truncation error is then below 10⁻²⁴; a step's change of latitude is
+/// far smaller: 10⁻⁷ rad at 100 Hz and 60 m/s); `None` for larger δ. It spares the
+/// mechanization step a second evaluation of the libm pair.
+#[inline]
+pub(crate) fn sin_cos_after<T: RealField + Copy>(sin_phi: T, cos_phi: T, delta: T) -> Option<(T, T)> {
+    let limit: T = nalgebra::convert(1.0 / 1024.0);
+    if delta.abs() >= limit || !delta.is_finite() {
+        return None;
+    }
+    let d2 = delta * delta;
+    let c = |k: f64| -> T { nalgebra::convert(k) };
+    // sin δ = δ (1 − δ²/6 (1 − δ²/20)), cos δ = 1 − δ²/2 (1 − δ²/12 (1 − δ²/30)).
+    let sin_d = delta * (T::one() - d2 * c(1.0 / 6.0) * (T::one() - d2 * c(1.0 / 20.0)));
+    let one_minus_cos = d2 * c(0.5) * (T::one() - d2 * c(1.0 / 12.0) * (T::one() - d2 * c(1.0 / 30.0)));
+    Some((
+        sin_phi + (cos_phi * sin_d - sin_phi * one_minus_cos),
+        cos_phi - (sin_phi * sin_d + cos_phi * one_minus_cos),
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
+
+    #[test]
+    fn sine_and_cosine_after_a_small_step_are_libms_to_rounding() {
+        for k in 0..2000 {
+            let phi = -1.5 + 3.0 * (k as f64 * 0.618_033_988_749_9).fract();
+            let delta = (k as f64 * 0.414_213_562).fract() * 2e-3 - 1e-3;
+            let (s, c) = phi.sin_cos();
+            let Some((sin_next, cos_next)) = sin_cos_after(s, c, delta) else {
+                assert!(delta.abs() >= 1.0 / 1024.0);
+                continue;
+            };
+            let (want_sin, want_cos) = (phi + delta).sin_cos();
+            assert!(
+                (sin_next - want_sin).abs() <= 4.0 * f64::EPSILON,
+                "φ {phi}, δ {delta}"
+            );
+            assert!(
+                (cos_next - want_cos).abs() <= 4.0 * f64::EPSILON,
+                "φ {phi}, δ {delta}"
+            );
+        }
+        assert_eq!(sin_cos_after(0.5f64.sin(), 0.5f64.cos(), 1e-3), None);
+        assert_eq!(sin_cos_after(0.5f64.sin(), 0.5f64.cos(), f64::NAN), None);
+    }
 
     #[test]
     fn radii_at_equator_and_pole() {

@@ -164,7 +164,7 @@ use estim_core::lie::{exp_so3, log_so3};
 use estim_core::manifold::wrap_angle;
 use estim_core::{Manifold, ModelError};
 
-use crate::earth::{earth_rate_n_trig, radii_sin, transport_rate_n_trig, GravityModel, Radii};
+use crate::earth::{earth_rate_n_trig, radii_sin, sin_cos_after, transport_rate_n_trig, GravityModel, Radii};
 use crate::position::GeodeticPosition;
 use crate::state::InsState;
 
@@ -710,7 +710,8 @@ pub(crate) fn step_corrected<T: RealField + Copy>(
     // 4. Position (Groves eq. 5.56).
     let h_next = p.h - half * dt * (x.v_n.z + v_next.z);
     let lat_next = p.lat + half * dt * (x.v_n.x / rn_h + v_next.x / (r0.meridian + h_next));
-    let (sin_next, cos_next) = lat_next.sin_cos();
+    let (sin_next, cos_next) =
+        sin_cos_after(sin_lat, cos_lat, lat_next - p.lat).unwrap_or_else(|| lat_next.sin_cos());
     let r1 = radii_sin(sin_next);
     check_off_pole(cos_next)?;
     let lon_next =
