@@ -119,6 +119,33 @@ fn main() {
             black_box(model.propagate(black_box(&x), black_box(&imu), 0.01).ok());
         }),
     );
+    let mut fused_out = p;
+    add(
+        &mut kernels,
+        &run,
+        "fused_step (state and Φ P Φᵀ + Q_d)",
+        Box::new(move || {
+            black_box(
+                model
+                    .fused_step(
+                        black_box(&x),
+                        black_box(&imu),
+                        0.01,
+                        black_box(&p),
+                        &mut fused_out,
+                    )
+                    .ok(),
+            );
+        }),
+    );
+    add(
+        &mut kernels,
+        &run,
+        "linearisation",
+        Box::new(|| {
+            black_box(model.linearise(black_box(&x), black_box(&imu), 0.01).ok());
+        }),
+    );
     add(
         &mut kernels,
         &run,
