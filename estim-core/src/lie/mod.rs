@@ -124,13 +124,16 @@ pub fn log_so3<T: RealField + Copy>(q: &UnitQuaternion<T>) -> Vector3<T> {
     } else {
         (q.w, q.imag())
     };
-    let n = v.norm();
+    let n2 = v.norm_squared();
     let two: T = nalgebra::convert(2.0);
-    let factor = if n < nalgebra::convert::<f64, T>(ATAN_SERIES_RATIO) * w {
-        // 2·atan2(n, w)/n = (2/w)·atan(x)/x with x = n/w.
-        let x = n / w;
-        two / w * series(x * x, &SERIES_ATAN)
+    let rw = nalgebra::convert::<f64, T>(ATAN_SERIES_RATIO) * w;
+    let factor = if n2 < rw * rw {
+        // 2·atan2(n, w)/n = (2/w)·atan(x)/x with x = n/w: a series in x² = n²/w², so
+        // neither n nor a second division is needed.
+        let iw = T::one() / w;
+        two * iw * series(n2 * iw * iw, &SERIES_ATAN)
     } else {
+        let n = n2.sqrt();
         two * n.atan2(w) / n
     };
     v * factor
