@@ -141,6 +141,24 @@ pub trait ProcessModel<T: RealField + Copy, const N: usize> {
         move |x| self.propagate(x, u, dt)
     }
 
+    /// `x ← f(x, u, Δt)` in place for each of many states over one input and step (the
+    /// sigma points of an unscented transform). It must give what [`Self::propagate`]
+    /// gives, to rounding, and its first error; a model may override it to step
+    /// several states at a time (in vector lanes). The default calls
+    /// [`Self::propagator`] on each. On an error the states before the failing one
+    /// may be stepped and the others not. (`Self: Sized`, as for
+    /// [`Self::propagator`].)
+    fn propagate_many(&self, xs: &mut [Self::State], u: &Self::Input, dt: T) -> Result<(), ModelError>
+    where
+        Self: Sized,
+    {
+        let f = self.propagator(u, dt);
+        for x in xs {
+            *x = f(x)?;
+        }
+        Ok(())
+    }
+
     /// A fused step: the propagated state, and `Φ P Φᵀ + Q_d` of the step from `x`
     /// over `u`, `dt` computed from the model's own block structure without forming Φ
     /// and Q_d as N×N matrices, written into every entry of `out` and exactly symmetric
@@ -298,5 +316,8 @@ mod tests {
         let x = Vector2::new(1.0, 2.0);
         assert_eq!(model.propagate(&x, &0.5, 0.1).unwrap(), Vector2::new(1.2, 2.05));
         assert_eq!(Drift.propagator(&0.5, 0.1)(&x).unwrap(), Vector2::new(1.2, 2.05));
+        let mut xs = [x, -x];
+        Drift.propagate_many(&mut xs, &0.5, 0.1).unwrap();
+        assert_eq!(xs, [Vector2::new(1.2, 2.05), Vector2::new(-1.2, -1.95)]);
     }
 }

@@ -266,24 +266,14 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         let offsets = self.sigma_offsets("P")?;
         let q_d = model.discretise(x, u, dt)?.noise;
         check_noise(&q_d, "Q_d")?;
-        let f = model.propagator(u, dt);
-        let y0 = f(x)?;
+        let y0 = model.propagate(x, u, dt)?;
         let at_x = x.boxplus_at();
-        // Each point written once; the first failure is reported (the points after it
-        // are then placeholders, never read).
-        let mut failed = None;
-        let mut point = |delta: &SVector<T, N>| match failed {
-            Some(_) => y0.clone(),
-            None => f(&at_x(delta)).unwrap_or_else(|e| {
-                failed = Some(e);
-                y0.clone()
-            }),
-        };
-        let plus: [S; N] = core::array::from_fn(|j| point(&offsets.column(j).into_owned()));
-        let minus: [S; N] = core::array::from_fn(|j| point(&-offsets.column(j)));
-        if let Some(e) = failed {
-            return Err(e.into());
-        }
+        let mut plus: [S; N] = core::array::from_fn(|j| at_x(&offsets.column(j).into_owned()));
+        let mut minus: [S; N] = core::array::from_fn(|j| at_x(&-offsets.column(j)));
+        // The 2N points propagated in place, as batches (the model may step several at
+        // once).
+        model.propagate_many(&mut plus, u, dt)?;
+        model.propagate_many(&mut minus, u, dt)?;
         let (mean, d0, dev_plus, dev_minus) = self.manifold_mean(&y0, &plus, &minus);
         if !mean.is_finite() {
             return Err(FilterError::NonFinite("sigma-point mean"));

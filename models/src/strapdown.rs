@@ -165,6 +165,9 @@ use estim_core::manifold::wrap_angle;
 use estim_core::{Manifold, ModelError};
 
 use crate::earth::{earth_rate_n_trig, radii_sin, sin_cos_after, transport_rate_n_trig, GravityModel, Radii};
+
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 use crate::position::GeodeticPosition;
 use crate::state::InsState;
 
@@ -627,6 +630,28 @@ pub fn step<T: RealField + Copy>(
     // 0. Bias correction.
     let corrected = imu.bias_corrected(&x.b_g, &x.b_a, dt);
     step_corrected(config, x, &corrected, None, dt)
+}
+
+/// [`step`] of each of up to four states `xs` over one input, in place, the state
+/// arithmetic of four lanes at once on 4-vectors where that applies (f64, AVX2, Earth
+/// and transport rates off: `strapdown/avx2.rs`), the same to rounding; `false`, `xs`
+/// untouched, where it does not (the caller then steps the states one by one, which
+/// also gives every error).
+pub(crate) fn steps_in_lanes<T: RealField + Copy, U: StrapdownInput<T>>(
+    config: &StrapdownConfig<T>,
+    xs: &mut [InsState<T>],
+    imu: &U,
+    dt: T,
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        avx2::steps(config, xs, imu, dt)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = (config, xs, imu, dt);
+        false
+    }
 }
 
 /// What [`step`] validates before it starts: `dt`, the input, the state, a constant

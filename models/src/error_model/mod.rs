@@ -574,6 +574,28 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> ProcessModel<T, 15> for PhiAngle
         }
     }
 
+    /// Four states at a time where the mechanization's vector form applies (f64 on a
+    /// CPU with AVX2, Earth and transport rates off; `strapdown/avx2.rs`), the same as
+    /// [`propagate`](Self::propagate) to rounding; a batch it declines, and every other
+    /// case, one state at a time (so the errors are `propagate`'s).
+    fn propagate_many(&self, xs: &mut [InsState<T>], u: &U, dt: T) -> Result<(), ModelError> {
+        let (decay_a, decay_g) = (self.noise.accel_bias.decay(dt), self.noise.gyro_bias.decay(dt));
+        let f = self.propagator(u, dt);
+        for xs in xs.chunks_mut(4) {
+            if crate::strapdown::steps_in_lanes(&self.mechanization, xs, u, dt) {
+                for x in xs.iter_mut() {
+                    x.b_a = x.b_a.component_mul(&decay_a);
+                    x.b_g = x.b_g.component_mul(&decay_g);
+                }
+            } else {
+                for x in xs.iter_mut() {
+                    *x = f(x)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Φ and Q_d from one linearisation ([`Self::discrete`]), with the structured
     /// covariance step: [`low_cost_covariance_step`] for the low-cost terms,
     /// [`structured_covariance_step`] otherwise.
@@ -662,7 +684,7 @@ mod tests {
     }
 
     #[test]
-    fn the_propagator_is_propagate_to_the_bit() {
+    fn the_propagator_and_the_batches_are_propagate() {
         use crate::strapdown::ImuRates;
         use estim_core::ProcessModel;
         let x = InsState {
@@ -696,6 +718,31 @@ mod tests {
                 let mut bad = x;
                 bad.v_n.y = f64::NAN;
                 assert!(f(&bad).is_err());
+                // Seven states (a batch of four and one of three) as `propagate` steps
+                // them, to rounding (the full model's Earth terms take the scalar path).
+                let states: Vec<InsState<f64>> = (0..7)
+                    .map(|k| {
+                        let mut s = x;
+                        s.position.lat += k as f64 * 1e-7;
+                        s.v_n.x += 0.1 * k as f64;
+                        s.b_g.z -= 1e-4 * k as f64;
+                        s
+                    })
+                    .collect();
+                let mut many = states.clone();
+                model.propagate_many(&mut many, &u, 0.01).unwrap();
+                for (s, m) in states.iter().zip(&many) {
+                    let want = model.propagate(s, &u, 0.01).unwrap();
+                    assert!((m.boxminus(&want)).amax() < 1e-9, "{m:?} vs {want:?}");
+                    assert_eq!((m.b_a, m.b_g), (want.b_a, want.b_g));
+                }
+                // A failing state fails the batch with `propagate`'s error.
+                let mut failing = states.clone();
+                failing[5] = bad;
+                assert_eq!(
+                    model.propagate_many(&mut failing, &u, 0.01),
+                    Err(model.propagate(&bad, &u, 0.01).unwrap_err())
+                );
             }
         }
     }
