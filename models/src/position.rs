@@ -27,7 +27,7 @@ use nalgebra::{Matrix3, RealField, SMatrix, SVector, Vector3};
 use estim_core::manifold::wrap_angle;
 use estim_core::Manifold;
 
-use crate::earth::{radii, WGS84_A, WGS84_E2};
+use crate::earth::{radii, radii_sin, sin_cos_after, WGS84_A, WGS84_E2};
 
 fn c<T: RealField + Copy>(x: f64) -> T {
     nalgebra::convert::<f64, T>(x)
@@ -64,8 +64,8 @@ impl<T: RealField + Copy> GeodeticPosition<T> {
     /// The metres per radian of latitude and of longitude here:
     /// `(R_N + h, (R_E + h) cos L)` (Groves §2.4.2).
     fn metric_scale(&self) -> (T, T) {
-        let r = radii(self.lat);
-        (r.meridian + self.h, (r.transverse + self.h) * self.lat.cos())
+        let (sin_lat, cos_lat) = self.lat.sin_cos();
+        metric_scale_trig(sin_lat, cos_lat, self.h)
     }
 
     /// Earth-centred Earth-fixed Cartesian position `r_eb^e`, m (Groves eq. 2.112):
@@ -126,6 +126,26 @@ impl<T: RealField + Copy> GeodeticPosition<T> {
     }
 }
 
+/// [`GeodeticPosition`]'s metric scale `(R_N + h, (R_E + h) cos L)` from `sin L`,
+/// `cos L` and h.
+#[inline]
+fn metric_scale_trig<T: RealField + Copy>(sin_lat: T, cos_lat: T, h: T) -> (T, T) {
+    let r = radii_sin(sin_lat);
+    (r.meridian + h, (r.transverse + h) * cos_lat)
+}
+
+impl<T: RealField + Copy> GeodeticPosition<T> {
+    /// `self ⊞ δ` given this point's metric scale `(s_N, s_E)`.
+    #[inline]
+    fn boxplus_scaled(&self, delta: &SVector<T, 3>, (sn, se): (T, T)) -> Self {
+        Self {
+            lat: self.lat + delta.x / sn,
+            lon: wrap_angle(self.lon + delta.y / se),
+            h: self.h - delta.z,
+        }
+    }
+}
+
 impl<T: RealField + Copy> Manifold<T, 3> for GeodeticPosition<T> {
     fn boxplus(&self, delta: &SVector<T, 3>) -> Self {
         self.boxplus_at()(delta)
@@ -137,12 +157,8 @@ impl<T: RealField + Copy> Manifold<T, 3> for GeodeticPosition<T> {
 
     /// ⊞ with the metric scale of this point evaluated once.
     fn boxplus_at(&self) -> impl Fn(&SVector<T, 3>) -> Self + '_ {
-        let (sn, se) = self.metric_scale();
-        move |delta| Self {
-            lat: self.lat + delta.x / sn,
-            lon: wrap_angle(self.lon + delta.y / se),
-            h: self.h - delta.z,
-        }
+        let scale = self.metric_scale();
+        move |delta| self.boxplus_scaled(delta, scale)
     }
 
     /// ⊟ with the metric scale of the reference (this point) evaluated once.
@@ -164,8 +180,14 @@ impl<T: RealField + Copy> Manifold<T, 3> for GeodeticPosition<T> {
     /// `G = ∂[(p ⊞ δ) ⊟ (p ⊞ δ̂)]/∂δ` at δ = δ̂: diagonal, the ratio of the metric
     /// scales at `p⁺ = p ⊞ δ̂` and at `p` (module documentation).
     fn reset_jacobian(&self, injected: &SVector<T, 3>) -> SMatrix<T, 3, 3> {
-        let (sn, se) = self.metric_scale();
-        let (sn_plus, se_plus) = self.boxplus(injected).metric_scale();
+        // The scale at p⁺ from the sine and cosine at p by angle addition (p⁺ is
+        // metres away): one libm pair instead of two.
+        let (sin_lat, cos_lat) = self.lat.sin_cos();
+        let (sn, se) = metric_scale_trig(sin_lat, cos_lat, self.h);
+        let plus = self.boxplus_scaled(injected, (sn, se));
+        let (sin_plus, cos_plus) =
+            sin_cos_after(sin_lat, cos_lat, plus.lat - self.lat).unwrap_or_else(|| plus.lat.sin_cos());
+        let (sn_plus, se_plus) = metric_scale_trig(sin_plus, cos_plus, plus.h);
         Matrix3::from_diagonal(&Vector3::new(sn_plus / sn, se_plus / se, T::one()))
     }
 }
