@@ -119,6 +119,14 @@ pub trait ProcessModel<T: RealField + Copy, const N: usize> {
     /// Q_d, and Φ when the model has it analytically, from one linearisation at `x`.
     fn discretise(&self, x: &Self::State, u: &Self::Input, dt: T) -> Result<Discrete<T, N>, ModelError>;
 
+    /// Q_d alone, for an engine that does not use Φ (the UKF): it must equal
+    /// [`discretise`](Self::discretise)'s noise, and validate what `discretise`
+    /// validates. The default takes it from [`discretise`](Self::discretise); a model
+    /// that forms Φ there overrides it to skip Φ.
+    fn process_noise(&self, x: &Self::State, u: &Self::Input, dt: T) -> Result<SMatrix<T, N, N>, ModelError> {
+        Ok(self.discretise(x, u, dt)?.noise)
+    }
+
     /// The longest step for which the discretisation is valid, if there is one.
     fn max_dt(&self) -> Option<T> {
         None
@@ -316,6 +324,10 @@ mod tests {
         let x = Vector2::new(1.0, 2.0);
         assert_eq!(model.propagate(&x, &0.5, 0.1).unwrap(), Vector2::new(1.2, 2.05));
         assert_eq!(Drift.propagator(&0.5, 0.1)(&x).unwrap(), Vector2::new(1.2, 2.05));
+        assert_eq!(
+            model.process_noise(&x, &0.5, 0.1).unwrap(),
+            Matrix2::identity() * 0.1
+        );
         let mut xs = [x, -x];
         Drift.propagate_many(&mut xs, &0.5, 0.1).unwrap();
         assert_eq!(xs, [Vector2::new(1.2, 2.05), Vector2::new(-1.2, -1.95)]);

@@ -264,7 +264,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         check_dt(dt, model.max_dt())?;
         let x = self.belief.state();
         let offsets = self.sigma_offsets("P")?;
-        let q_d = model.discretise(x, u, dt)?.noise;
+        let q_d = model.process_noise(x, u, dt)?;
         check_noise(&q_d, "Q_d")?;
         let y0 = model.propagate(x, u, dt)?;
         let at_x = x.boxplus_at();

@@ -429,6 +429,31 @@ fn discrete<T: RealField + Copy>(
     write_diagonal(phi, ba, &k.diag_a);
     write_diagonal(phi, bg, &k.diag_g);
 
+    write_noise(q, &q_d);
+    Ok(())
+}
+
+/// Q_d alone of the low-cost model by [`Discretisation::FirstOrder`] or
+/// [`Discretisation::SecondOrder`], written into every entry of `q`, validated like
+/// [`low_cost_discrete_into`] (whose Q_d it equals to the bit); `Ok(false)`, `q`
+/// untouched, for Van Loan.
+pub(crate) fn low_cost_noise_into<T: RealField + Copy>(
+    method: Discretisation,
+    lin: &Linearisation<T>,
+    noise: &ImuNoise<T>,
+    q: &mut SMatrix<T, N, N>,
+) -> Result<bool, ErrorModelError> {
+    let Some(second) = second_order(method) else {
+        return Ok(false);
+    };
+    let k = step_blocks(second, lin, noise)?;
+    write_noise(q, &noise_blocks(&k));
+    Ok(true)
+}
+
+/// Writes the blocks of Q_d into every entry of `q`.
+fn write_noise<T: RealField + Copy>(q: &mut SMatrix<T, N, N>, q_d: &NoiseBlocks<T>) {
+    let (p, v, f, ba, bg) = (0, 3, 6, 9, 12);
     q.as_mut_slice().fill(T::zero());
     for (r, c, blk) in [
         (p, p, &q_d.q_pp),
@@ -449,7 +474,6 @@ fn discrete<T: RealField + Copy>(
     }
     write_diagonal(q, ba, &q_d.q_aa);
     write_diagonal(q, bg, &q_d.q_gg);
-    Ok(())
 }
 
 /// `Φ P Φᵀ + Q_d` of the low-cost step from `lin` written straight from the blocks

@@ -618,6 +618,19 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> ProcessModel<T, 15> for PhiAngle
         Ok(step)
     }
 
+    /// Q_d of [`discretise`](Self::discretise) (the same to the bit) without forming
+    /// Φ, for the low-cost terms with the first- or second-order discretisation.
+    fn process_noise(&self, x: &InsState<T>, u: &U, dt: T) -> Result<SMatrix<T, 15, 15>, ModelError> {
+        if self.terms == ErrorModelTerms::LowCost {
+            let lin = self.linearise(x, u, dt)?;
+            let mut q_d = SMatrix::<T, 15, 15>::zeros();
+            if low_cost::low_cost_noise_into(self.discretisation, &lin, &self.noise, &mut q_d)? {
+                return Ok(q_d);
+            }
+        }
+        Ok(self.discretise(x, u, dt)?.noise)
+    }
+
     /// The low-cost terms with the first- or second-order discretisation: `Φ P Φᵀ +
     /// Q_d` straight from the blocks of Φ and Q_d (`low_cost.rs`, "The fused step"),
     /// from the same linearisation and blocks as [`discretise`](Self::discretise), and
@@ -684,7 +697,7 @@ mod tests {
     }
 
     #[test]
-    fn the_propagator_and_the_batches_are_propagate() {
+    fn the_propagator_batches_and_noise_are_propagates_and_discretises() {
         use crate::strapdown::ImuRates;
         use estim_core::ProcessModel;
         let x = InsState {
@@ -715,6 +728,19 @@ mod tests {
             ] {
                 let f = model.propagator(&u, 0.01);
                 assert_eq!(f(&x).unwrap(), model.propagate(&x, &u, 0.01).unwrap());
+                for d in [
+                    Discretisation::FirstOrder,
+                    Discretisation::SecondOrder,
+                    Discretisation::VanLoan,
+                ] {
+                    let m = model.with_discretisation(d);
+                    assert_eq!(
+                        m.process_noise(&x, &u, 0.01).unwrap(),
+                        m.discretise(&x, &u, 0.01).unwrap().noise,
+                        "{d:?}"
+                    );
+                }
+                assert!(model.process_noise(&x, &u, -0.01).is_err());
                 let mut bad = x;
                 bad.v_n.y = f64::NAN;
                 assert!(f(&bad).is_err());
