@@ -205,17 +205,18 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
     /// iteration without being applied, so that the deviations it was computed from are
     /// those from the returned mean (the covariance reuses them instead of a further
     /// pass of ⊟).
-    #[allow(clippy::type_complexity)]
+    /// The deviations of the ± points are written into `dp`, `dm` (caller-owned, so
+    /// that the 2N vectors are not copied out).
     fn manifold_mean(
         &self,
         y0: &S,
         plus: &[S; N],
         minus: &[S; N],
-    ) -> (S, SVector<T, N>, [SVector<T, N>; N], [SVector<T, N>; N]) {
+        dp: &mut [SVector<T, N>; N],
+        dm: &mut [SVector<T, N>; N],
+    ) -> (S, SVector<T, N>) {
         let w = &self.weights;
         let mut mean = y0.clone();
-        let mut dp = [SVector::<T, N>::zeros(); N];
-        let mut dm = [SVector::<T, N>::zeros(); N];
         let deviations = |mean: &S, dp: &mut [SVector<T, N>; N], dm: &mut [SVector<T, N>; N]| {
             let from_mean = mean.boxminus_from();
             for j in 0..N {
@@ -227,25 +228,25 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         let half = nalgebra::convert::<f64, T>(0.5);
         let mut previous: Option<T> = None;
         for _ in 0..self.config.mean_max_iterations {
-            let d0 = deviations(&mean, &mut dp, &mut dm);
+            let d0 = deviations(&mean, dp, dm);
             let mut d = d0 * w.mean0;
             for j in 0..N {
                 d += (dp[j] + dm[j]) * w.other;
             }
             let norm = d.norm();
             let mut spread2 = d0.norm_squared();
-            for v in dp.iter().chain(&dm) {
+            for v in dp.iter().chain(dm.iter()) {
                 spread2 = spread2.max(v.norm_squared());
             }
             let converged = norm <= self.config.mean_relative_tolerance * spread2.sqrt();
             if converged || previous.is_some_and(|p| norm > p * half) {
-                return (mean, d0, dp, dm);
+                return (mean, d0);
             }
             previous = Some(norm);
             mean = mean.boxplus(&d);
         }
-        let d0 = deviations(&mean, &mut dp, &mut dm);
-        (mean, d0, dp, dm)
+        let d0 = deviations(&mean, dp, dm);
+        (mean, d0)
     }
 
     /// The predicted mean, covariance and, when `with_cross`, the cross-covariance
@@ -274,7 +275,9 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         // once).
         model.propagate_many(&mut plus, u, dt)?;
         model.propagate_many(&mut minus, u, dt)?;
-        let (mean, d0, dev_plus, dev_minus) = self.manifold_mean(&y0, &plus, &minus);
+        let mut dev_plus = [SVector::<T, N>::zeros(); N];
+        let mut dev_minus = [SVector::<T, N>::zeros(); N];
+        let (mean, d0) = self.manifold_mean(&y0, &plus, &minus, &mut dev_plus, &mut dev_minus);
         if !mean.is_finite() {
             return Err(FilterError::NonFinite("sigma-point mean"));
         }
