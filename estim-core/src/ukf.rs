@@ -205,6 +205,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
     /// iteration without being applied, so that the deviations it was computed from are
     /// those from the returned mean (the covariance reuses them instead of a further
     /// pass of ⊟).
+    ///
     /// The deviations of the ± points are written into `dp`, `dm` (caller-owned, so
     /// that the 2N vectors are not copied out).
     fn manifold_mean(

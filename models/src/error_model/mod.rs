@@ -482,9 +482,19 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> PhiAngleModel<T, U> {
     /// The nominal biases' Gauss–Markov decay over `dt` s (1 for the other bias
     /// models).
     fn decay_biases(&self, mut next: InsState<T>, dt: T) -> InsState<T> {
-        next.b_a = next.b_a.component_mul(&self.noise.accel_bias.decay(dt));
-        next.b_g = next.b_g.component_mul(&self.noise.gyro_bias.decay(dt));
+        Self::apply_decays(&mut next, &self.decays(dt));
         next
+    }
+
+    /// The accelerometer and gyro bias decays over `dt` s.
+    fn decays(&self, dt: T) -> (Vector3<T>, Vector3<T>) {
+        (self.noise.accel_bias.decay(dt), self.noise.gyro_bias.decay(dt))
+    }
+
+    /// `x`'s nominal biases times the decays `(accelerometer, gyro)`.
+    fn apply_decays(x: &mut InsState<T>, (decay_a, decay_g): &(Vector3<T>, Vector3<T>)) {
+        x.b_a = x.b_a.component_mul(decay_a);
+        x.b_g = x.b_g.component_mul(decay_g);
     }
 
     /// The linearisation point of a step from `x` over `imu`, `dt` s.
@@ -565,11 +575,10 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> ProcessModel<T, 15> for PhiAngle
         u: &'a U,
         dt: T,
     ) -> impl Fn(&InsState<T>) -> Result<InsState<T>, ModelError> + 'a {
-        let (decay_a, decay_g) = (self.noise.accel_bias.decay(dt), self.noise.gyro_bias.decay(dt));
+        let decays = self.decays(dt);
         move |x| {
             let mut next = step(&self.mechanization, x, u, dt)?;
-            next.b_a = next.b_a.component_mul(&decay_a);
-            next.b_g = next.b_g.component_mul(&decay_g);
+            Self::apply_decays(&mut next, &decays);
             Ok(next)
         }
     }
@@ -579,18 +588,15 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> ProcessModel<T, 15> for PhiAngle
     /// [`propagate`](Self::propagate) to rounding; a batch it declines, and every other
     /// case, one state at a time (so the errors are `propagate`'s).
     fn propagate_many(&self, xs: &mut [InsState<T>], u: &U, dt: T) -> Result<(), ModelError> {
-        let (decay_a, decay_g) = (self.noise.accel_bias.decay(dt), self.noise.gyro_bias.decay(dt));
-        let f = self.propagator(u, dt);
+        let decays = self.decays(dt);
         for xs in xs.chunks_mut(4) {
-            if crate::strapdown::steps_in_lanes(&self.mechanization, xs, u, dt) {
+            if !crate::strapdown::steps_in_lanes(&self.mechanization, xs, u, dt) {
                 for x in xs.iter_mut() {
-                    x.b_a = x.b_a.component_mul(&decay_a);
-                    x.b_g = x.b_g.component_mul(&decay_g);
+                    *x = step(&self.mechanization, x, u, dt)?;
                 }
-            } else {
-                for x in xs.iter_mut() {
-                    *x = f(x)?;
-                }
+            }
+            for x in xs.iter_mut() {
+                Self::apply_decays(x, &decays);
             }
         }
         Ok(())
