@@ -178,6 +178,9 @@ pub(crate) fn transport_rate_n_trig<T: RealField + Copy>(
     Vector3::new(v_n.y / re_h, -v_n.x / rn_h, -v_n.y * tan_lat / re_h)
 }
 
+/// The largest |δ| (rad, exclusive) for which [`sin_cos_after`] uses its series.
+pub(crate) const SIN_COS_AFTER_LIMIT: f64 = 1.0 / 1024.0;
+
 /// `sin(φ + δ)`, `cos(φ + δ)` from `sin φ`, `cos φ` by the angle-addition formulas,
 /// with `sin δ`, `cos δ` from their Taylor series to δ⁵ and δ⁶, for |δ| < 2⁻¹⁰ rad
 /// (the series' truncation error is then below 10⁻²⁴; a step's change of latitude is
@@ -185,7 +188,7 @@ pub(crate) fn transport_rate_n_trig<T: RealField + Copy>(
 /// mechanization step a second evaluation of the libm pair.
 #[inline]
 pub(crate) fn sin_cos_after<T: RealField + Copy>(sin_phi: T, cos_phi: T, delta: T) -> Option<(T, T)> {
-    let limit: T = nalgebra::convert(1.0 / 1024.0);
+    let limit: T = nalgebra::convert(SIN_COS_AFTER_LIMIT);
     if delta.abs() >= limit || !delta.is_finite() {
         return None;
     }
@@ -212,7 +215,7 @@ mod tests {
             let delta = (k as f64 * 0.414_213_562).fract() * 2e-3 - 1e-3;
             let (s, c) = phi.sin_cos();
             let Some((sin_next, cos_next)) = sin_cos_after(s, c, delta) else {
-                assert!(delta.abs() >= 1.0 / 1024.0);
+                assert!(delta.abs() >= SIN_COS_AFTER_LIMIT);
                 continue;
             };
             let (want_sin, want_cos) = (phi + delta).sin_cos();

@@ -632,7 +632,10 @@ pub fn step<T: RealField + Copy>(
     step_corrected(config, x, &corrected, None, dt)
 }
 
-/// [`step`] of each of up to four states `xs` over one input, in place, the state
+/// The most states [`steps_in_lanes`] takes at once (the lanes of an f64 4-vector).
+pub(crate) const LANES: usize = 4;
+
+/// [`step`] of each of up to [`LANES`] states `xs` over one input, in place, the state
 /// arithmetic of four lanes at once on 4-vectors where that applies (f64, AVX2, Earth
 /// and transport rates off: `strapdown/avx2.rs`), the same to rounding; `false`, `xs`
 /// untouched, where it does not (the caller then steps the states one by one, which

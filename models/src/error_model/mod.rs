@@ -589,7 +589,7 @@ impl<T: RealField + Copy, U: StrapdownInput<T>> ProcessModel<T, 15> for PhiAngle
     /// case, one state at a time (so the errors are `propagate`'s).
     fn propagate_many(&self, xs: &mut [InsState<T>], u: &U, dt: T) -> Result<(), ModelError> {
         let decays = self.decays(dt);
-        for xs in xs.chunks_mut(4) {
+        for xs in xs.chunks_mut(crate::strapdown::LANES) {
             if !crate::strapdown::steps_in_lanes(&self.mechanization, xs, u, dt) {
                 for x in xs.iter_mut() {
                     *x = step(&self.mechanization, x, u, dt)?;

@@ -4,10 +4,11 @@
 //! transport rates off (the pedestrian default). The sigma points of an unscented
 //! transform are such a batch.
 //!
-//! Per lane, in scalar code and the library's own functions: the checks of
-//! [`check_step`](super::check_step), the bias correction, the body increments and
-//! their rotation `Exp(α)`, and the sine and cosine of the start latitude (libm's for
-//! the first lane, the others from it by [`sin_cos_after`]). On the lanes together:
+//! Once: the checks of [`check_step`](super::check_step) with the first state (those
+//! of dt, the input and gravity then hold for all). Per lane, in scalar code and the
+//! library's own functions: the state's finiteness, the bias correction, the body
+//! increments and their rotation `Exp(α)`, and the sine and cosine of the start
+//! latitude (libm's for the first lane, the others from it by [`sin_cos_after`]). On the lanes together:
 //! the attitude product and its normalisation, the velocity update with WGS-84 (or
 //! constant) gravity, the radii and the position update of [`step`](super::step).
 //! The numbers are those of [`step`](super::step) to rounding (fused multiply–adds;
@@ -24,10 +25,10 @@ use estim_core::Manifold;
 use nalgebra::{Quaternion, RealField, UnitQuaternion, Vector3};
 use pulp::{f64x4, x86::V3, Simd};
 
-use super::{check_step, StrapdownConfig, StrapdownInput};
+use super::{check_step, StrapdownConfig, StrapdownInput, LANES};
 use crate::earth::{
-    sin_cos_after, GravityModel, GAMMA_EQUATOR, OMEGA_IE, SOMIGLIANA_K, WGS84_A, WGS84_B, WGS84_E2, WGS84_F,
-    WGS84_GM,
+    sin_cos_after, GravityModel, GAMMA_EQUATOR, OMEGA_IE, SIN_COS_AFTER_LIMIT, SOMIGLIANA_K, WGS84_A,
+    WGS84_B, WGS84_E2, WGS84_F, WGS84_GM,
 };
 use crate::position::GeodeticPosition;
 use crate::state::InsState;
@@ -56,7 +57,7 @@ where
     T: RealField + Copy,
     U: StrapdownInput<T>,
 {
-    if xs.is_empty() || xs.len() > 4 || config.earth_rate || config.transport_rate {
+    if xs.is_empty() || xs.len() > LANES || config.earth_rate || config.transport_rate {
         return false;
     }
     // The checks of the step with the first state; those of the input, dt and gravity
@@ -119,7 +120,7 @@ where
         (lanes.sin_lat[l], lanes.cos_lat[l]) = (s, c);
     }
     // Unused lanes repeat the first.
-    for l in xs.len()..4 {
+    for l in xs.len()..LANES {
         for a in [
             &mut lanes.lat,
             &mut lanes.lon,
@@ -346,7 +347,7 @@ impl pulp::NullaryFnOnce for Step<'_> {
         // sin, cos of the next latitude by angle addition (`sin_cos_after`).
         let d = simd.sub_f64x4(lat_next, lat);
         let d_a = store(d);
-        if (0..4).any(|l| d_a[l].abs() >= 1.0 / 1024.0 || d_a[l].is_nan()) {
+        if (0..4).any(|l| d_a[l].abs() >= SIN_COS_AFTER_LIMIT || d_a[l].is_nan()) {
             return None;
         }
         let one = simd.splat_f64x4(1.0);
