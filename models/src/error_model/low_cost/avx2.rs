@@ -11,13 +11,16 @@
 //! (second order; P for the first), each column of P' is held padded to 16 entries, so
 //! that it is four vectors of rows 0–3, 4–7, 8–11 and 12–15.
 //!
-//! 1. `M = Φ P'` by rows: P' is symmetric, so row i of M is the combination
+//! Row by row, i = 0…14 (row i of Y needs only row i of M, so M is never held whole):
+//! 1. Row i of `M = Φ P'`: P' is symmetric, so it is the combination
 //!    `Σ_k Φ_ik P'_{:,k}` of P's padded columns, with Φ_ik broadcast (at most 9 terms).
-//! 2. `Y = M Φᵀ` by rows: `Y_i,: = M_i,: + Σ_k M_ik E_{:,k}ᵀ` over the 12 non-zero
-//!    columns of E (padded like P'), only over the vectors that hold entries j ≥ i.
-//! 3. Row i of Y is stored as the lower part of column i of the output (rows i–14), the
-//!    rest of Q_c is added to the diagonal blocks, and the strict upper triangle is
-//!    copied from the lower one: exactly symmetric, every entry written.
+//! 2. Row i of `Y = M Φᵀ`: `Y_i,: = M_i,: + Σ_k M_ik E_{:,k}ᵀ` over the 12 non-zero
+//!    columns of E (padded like P'), only over the vectors that hold entries j ≥ i. It
+//!    is stored as the lower part of column i of the output (rows i–14).
+//!
+//! Then the rest of Q_c is added to the diagonal blocks, and the strict upper triangle
+//! is copied from the lower one by 4×4 tiles (transposed off the diagonal, blended on
+//! it): exactly symmetric, every entry written.
 //!
 //! The products of steps 1 and 2 are 4-vector operations (fused multiply–adds; the
 //! bias rows of M plain products), and no 3×3 block is formed.
@@ -263,13 +266,13 @@ const fn e_nonzero(k: usize, second: bool, q: usize) -> bool {
 #[inline(always)]
 fn y_row<const I: usize, const SECOND: bool>(
     simd: V3,
-    mr: &[Padded; N],
+    mi: &Padded,
     ec: &[Padded; N],
     out: &mut [[f64; N]; N],
 ) {
     let q0 = I / 4;
-    let mut acc = mr[I];
-    let m = lanes(&mr[I]);
+    let mut acc = *mi;
+    let m = lanes(mi);
     for (kk, e) in ec.iter().enumerate().skip(3) {
         let w = simd.splat_f64x4(m[kk]);
         for q in q0..4 {
@@ -312,19 +315,16 @@ fn kernel<const SECOND: bool>(
         };
     }
     let pp: [Padded; N] = each!(p_col, 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14);
-    macro_rules! m_row {
-        ($c:literal) => {
-            m_row::<$c, SECOND>(simd, k, &pp)
-        };
-    }
-    // Step 1: the rows of M = Φ P'; the columns of E.
-    let mr: [Padded; N] = each!(m_row, 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14);
     let ec: [Padded; N] = each!(e_col, 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14);
 
-    // Step 2: the rows of Y, each the lower part of its column.
+    // Row by row: row I of M = Φ P' (step 1), then row I of Y from it (step 2), the
+    // lower part of column I.
     let o = &mut out.data.0;
     macro_rules! rows {
-        ($($i:literal)*) => { $( y_row::<$i, SECOND>(simd, &mr, &ec, o); )* };
+        ($($i:literal)*) => { $( {
+            let mi = m_row::<$i, SECOND>(simd, k, &pp);
+            y_row::<$i, SECOND>(simd, &mi, &ec, o);
+        } )* };
     }
     rows!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14);
 
@@ -337,12 +337,83 @@ fn kernel<const SECOND: bool>(
         o[9 + c][9 + c] += k.q_a[c] * s;
         o[12 + c][12 + c] += k.q_g[c] * s;
     }
-    for c in 1..N {
-        let (left, right) = o.split_at_mut(c);
-        for (r, col) in left.iter().enumerate() {
-            right[0][r] = col[c];
+    mirror_lower(simd, out.as_mut_slice());
+}
+
+/// Four entries of the column-major 15×15 `m` from flat index `i` (row `i % 15` of
+/// column `i / 15` on; the fourth may be the next column's first).
+#[inline(always)]
+fn load4(m: &[f64], i: usize) -> core::arch::x86_64::__m256d {
+    let a: [f64; 4] = m[i..i + 4].try_into().unwrap_or_default();
+    pulp::cast(a)
+}
+
+#[inline(always)]
+fn store4(m: &mut [f64], i: usize, v: core::arch::x86_64::__m256d) {
+    let a: [f64; 4] = pulp::cast(v);
+    m[i..i + 4].copy_from_slice(&a);
+}
+
+/// Flat index of entry (r, c) of a column-major 15×15 matrix.
+#[inline(always)]
+const fn at(r: usize, c: usize) -> usize {
+    N * c + r
+}
+
+/// The 4×4 transpose of the rows `a`.
+#[inline(always)]
+fn transpose4(simd: V3, a: [core::arch::x86_64::__m256d; 4]) -> [core::arch::x86_64::__m256d; 4] {
+    let x = simd.avx;
+    let t0 = x._mm256_unpacklo_pd(a[0], a[1]);
+    let t1 = x._mm256_unpackhi_pd(a[0], a[1]);
+    let t2 = x._mm256_unpacklo_pd(a[2], a[3]);
+    let t3 = x._mm256_unpackhi_pd(a[2], a[3]);
+    [
+        x._mm256_permute2f128_pd::<0x20>(t0, t2),
+        x._mm256_permute2f128_pd::<0x20>(t1, t3),
+        x._mm256_permute2f128_pd::<0x31>(t0, t2),
+        x._mm256_permute2f128_pd::<0x31>(t1, t3),
+    ]
+}
+
+/// The strict upper triangle of the column-major 15×15 `m` (225 entries) copied from
+/// its lower one, by 4×4 tiles: the tiles above the diagonal are the transposes of
+/// those below, the diagonal tiles blend their transpose above the diagonal (the last,
+/// 3×3, by entries).
+#[inline(always)]
+fn mirror_lower(simd: V3, m: &mut [f64]) {
+    for bi in 0..3 {
+        for bj in bi + 1..4 {
+            let (r0, c0) = (4 * bj, 4 * bi);
+            let a = [
+                load4(m, at(r0, c0)),
+                load4(m, at(r0, c0 + 1)),
+                load4(m, at(r0, c0 + 2)),
+                load4(m, at(r0, c0 + 3)),
+            ];
+            let r = transpose4(simd, a);
+            for (u, v) in r.into_iter().enumerate() {
+                if 4 * bj + u < N {
+                    store4(m, at(4 * bi, 4 * bj + u), v);
+                }
+            }
         }
+        let b = 4 * bi;
+        let a = [
+            load4(m, at(b, b)),
+            load4(m, at(b, b + 1)),
+            load4(m, at(b, b + 2)),
+            load4(m, at(b, b + 3)),
+        ];
+        let r = transpose4(simd, a);
+        let x = simd.avx;
+        store4(m, at(b, b + 1), x._mm256_blend_pd::<0b0001>(a[1], r[1]));
+        store4(m, at(b, b + 2), x._mm256_blend_pd::<0b0011>(a[2], r[2]));
+        store4(m, at(b, b + 3), x._mm256_blend_pd::<0b0111>(a[3], r[3]));
     }
+    m[at(12, 13)] = m[at(13, 12)];
+    m[at(12, 14)] = m[at(14, 12)];
+    m[at(13, 14)] = m[at(14, 13)];
 }
 
 #[cfg(test)]
