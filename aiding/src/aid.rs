@@ -53,7 +53,7 @@ use std::sync::Arc;
 
 use nalgebra::RealField;
 
-use estim_core::{DynUpdateOutcome, FilterError, GateDecision, Outcome};
+use estim_core::{AnyOutcome, FilterError, GateDecision, Outcome};
 use estim_sensors::ImuSample;
 
 /// What an aid sees of one epoch besides the engine.
@@ -118,8 +118,9 @@ pub enum NavEvent {
     Update {
         /// The aid's name.
         aid: Arc<str>,
-        /// The outcome at the measurement's own dimension.
-        outcome: DynUpdateOutcome<f64>,
+        /// The outcome at the measurement's own dimension (held inline, without an
+        /// allocation, up to [`estim_core::INLINE_OUTCOME_DIM`] rows).
+        outcome: AnyOutcome<f64>,
     },
     /// An update failed (model or numerical error); the belief is unchanged.
     Failed {
@@ -169,7 +170,7 @@ impl NavEvent {
         match result {
             Ok(o) => NavEvent::Update {
                 aid,
-                outcome: o.to_dyn(),
+                outcome: o.to_any(),
             },
             Err(error) => NavEvent::Failed { aid, error },
         }
@@ -196,7 +197,7 @@ impl NavEvent {
         matches!(
             self,
             NavEvent::Update {
-                outcome: Outcome {
+                outcome: AnyOutcome {
                     decision: GateDecision::Rejected { .. },
                     ..
                 },

@@ -604,6 +604,9 @@ pub struct PedestrianNavigator<E, P = PhiAngleModel<f64>, I: ImuInput = RateInpu
     imu_range: Option<(f64, f64)>,
     skipped: core::ops::Range<usize>,
     predicts: usize,
+    /// The events of the epoch being processed, moved into an exactly sized list of
+    /// the epoch's own (most epochs have none, or a few).
+    scratch: Vec<NavEvent>,
 }
 
 impl<E, P, I: ImuInput, const N: usize> core::fmt::Debug for PedestrianNavigator<E, P, I, N>
@@ -959,6 +962,7 @@ where
             imu_range: None,
             skipped: 0..0,
             predicts: 0,
+            scratch: Vec::new(),
         }
     }
 
@@ -1091,11 +1095,11 @@ where
     /// [`push`](Self::push) into a caller's epoch: writes the decided epoch into `epoch`
     /// (its event list cleared and refilled, keeping its capacity) and returns `true`, or
     /// returns `false` and leaves `epoch` as it was while the decision is pending. A
-    /// stream that reuses one epoch allocates, once the buffers have grown to the walk's
-    /// needs, only the outcome of each update event (innovation and its covariance, at
-    /// the run-time dimension of [`NavEvent::Update`]): prediction, detection and the
-    /// update arithmetic allocate nothing (fixed-size engines, the built-in detectors
-    /// and aids). [`blank_epoch`](Self::blank_epoch) makes the first epoch.
+    /// stream that reuses one epoch allocates nothing once the buffers have grown to the
+    /// walk's needs: prediction, detection, the update arithmetic and the update events
+    /// (fixed-size engines, the built-in detectors and aids; an event's outcome is held
+    /// inline up to [`estim_core::INLINE_OUTCOME_DIM`] rows).
+    /// [`blank_epoch`](Self::blank_epoch) makes the first epoch.
     ///
     /// # Errors
     /// As [`push`](Self::push); on an error `epoch` may hold a partial event list.
@@ -1209,8 +1213,14 @@ where
 
     /// Predict to the oldest pending sample, then the aids.
     fn process(&mut self, stance: bool, statistic: f64) -> Result<Epoch<E::State, N>, NavigatorError> {
-        let mut events = Vec::new();
-        let (index, t) = self.process_events(stance, statistic, &mut events)?;
+        let mut scratch = core::mem::take(&mut self.scratch);
+        scratch.clear();
+        let r = self.process_events(stance, statistic, &mut scratch);
+        // Moved into a list of exactly their number; the scratch keeps its capacity.
+        let mut events = Vec::with_capacity(scratch.len());
+        events.append(&mut scratch);
+        self.scratch = scratch;
+        let (index, t) = r?;
         Ok(Epoch {
             index,
             t,

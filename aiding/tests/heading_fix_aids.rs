@@ -219,9 +219,9 @@ fn the_aid_updates_only_on_straight_snapped_steps() {
                 // ν = z − azimuth of the estimated step (the state's position moved by the
                 // update, so the next step starts from the corrected anchor).
                 assert!(
-                    (outcome.innovation[0] - (z - deg(*az))).abs() < 1e-6,
+                    (outcome.innovation()[0] - (z - deg(*az))).abs() < 1e-6,
                     "{}",
-                    outcome.innovation[0]
+                    outcome.innovation()[0]
                 );
                 assert!(outcome.applied());
                 updates.push(k);
@@ -293,11 +293,11 @@ fn building_heading_corrects_a_heading_error_with_the_kalman_weight() {
     // (The steps were placed through the origin's NED frame and are read back by the
     // geodetic ⊟ at the anchors: equal to ~1e-6 rad over these few metres.)
     assert!(
-        (outcome.innovation[0] - nu).abs() < 1e-5,
+        (outcome.innovation()[0] - nu).abs() < 1e-5,
         "{}",
-        outcome.innovation[0]
+        outcome.innovation()[0]
     );
-    assert!((outcome.innovation_covariance[(0, 0)] - s).abs() < 1e-12);
+    assert!((outcome.innovation_covariance()[(0, 0)] - s).abs() < 1e-12);
     assert!((outcome.nis - nu * nu / s).abs() < 1e-3 * nu * nu / s);
     let yaw = engine.state().euler().yaw;
     assert!((yaw - p_phi / s * nu).abs() < 1e-6, "{}", yaw.to_degrees());
@@ -367,7 +367,7 @@ fn heading_fix_wraps_across_plus_minus_pi() {
     let NavEvent::Update { outcome, .. } = &events[0] else {
         panic!()
     };
-    assert!((outcome.innovation[0] - deg(2.0)).abs() < 1e-9);
+    assert!((outcome.innovation()[0] - deg(2.0)).abs() < 1e-9);
     // Gain ½ (P = σ²): the yaw moves to 180°.
     let yaw = engine.state().euler().yaw;
     assert!(

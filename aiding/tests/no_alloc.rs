@@ -1,10 +1,9 @@
-//! The navigator allocates nothing per IMU sample once its buffers have grown, except
-//! the two small buffers (innovation and its covariance, at the measurement's run-time
-//! dimension) of each update event it reports: a counting global allocator watches
-//! [`PedestrianNavigator::push_into`] over a simulated walk with the paper's rotating
-//! gx3-25 setup (SHOE with platform-rate compensation, ZUPT, ZARU) and with a sensor
-//! setup's adaptive SHOE detector (the committed PyShoe unit's setting), after a warm-up
-//! of a few strides. Prediction, detection and the update arithmetic allocate nothing.
+//! The navigator allocates nothing per IMU sample once its buffers have grown: a
+//! counting global allocator watches [`PedestrianNavigator::push_into`] over a simulated
+//! walk with the paper's rotating gx3-25 setup (SHOE with platform-rate compensation,
+//! ZUPT, ZARU) and with a sensor setup's adaptive SHOE detector (the committed PyShoe
+//! unit's setting), after a warm-up of a few strides. Prediction, detection, the update
+//! arithmetic and the update events (their outcomes held inline) allocate nothing.
 //!
 //! The count is per thread: the test harness's own threads may allocate while the test
 //! runs, and only the test thread's allocations are the navigator's.
@@ -108,7 +107,7 @@ fn count(nav: &mut DefaultNavigator, samples: &[ImuSample<f64>], warm_up: usize)
 }
 
 #[test]
-fn the_rotating_navigator_allocates_only_its_update_events() {
+fn the_rotating_navigator_allocates_nothing_per_sample() {
     let (samples, start, yaw) = walk(RotationScheme::Constant {
         rate: setups::PAPER_PLATFORM_RATE,
     });
@@ -128,14 +127,15 @@ fn the_rotating_navigator_allocates_only_its_update_events() {
     assert!(c.stance > samples.len() / 10 && c.updates > samples.len() / 10);
     assert_eq!(
         c.allocated,
-        2 * c.updates,
-        "over {} samples",
-        samples.len() - 1000
+        0,
+        "over {} samples and {} update events",
+        samples.len() - 1000,
+        c.updates
     );
 }
 
 #[test]
-fn a_sensor_setup_with_the_adaptive_detector_allocates_only_its_update_events() {
+fn a_sensor_setup_with_the_adaptive_detector_allocates_nothing_per_sample() {
     let (samples, start, yaw) = walk(RotationScheme::Off);
     let log = ImuLog::new(samples.clone(), "square walk").unwrap();
     let mut nav = setups::pyshoe_microstrain().navigator(&log, start, yaw).unwrap();
@@ -143,8 +143,9 @@ fn a_sensor_setup_with_the_adaptive_detector_allocates_only_its_update_events() 
     assert!(c.written > samples.len() / 2 && c.stance > 0 && c.updates > 0);
     assert_eq!(
         c.allocated,
-        2 * c.updates,
-        "over {} samples",
-        samples.len() - 1000
+        0,
+        "over {} samples and {} update events",
+        samples.len() - 1000,
+        c.updates
     );
 }

@@ -78,7 +78,7 @@ fn a_user_aid_composes_with_zupt_and_removing_it_restores_the_result() {
     let names: Vec<_> = stance_epoch.events.iter().filter_map(|e| e.aid()).collect();
     assert_eq!(names, ["zupt", "flat-floor"]);
     match stance_epoch.events.iter().find(|e| e.aid() == Some("flat-floor")) {
-        Some(NavEvent::Update { outcome, .. }) => assert_eq!(outcome.innovation.len(), 1),
+        Some(NavEvent::Update { outcome, .. }) => assert_eq!(outcome.innovation().len(), 1),
         other => panic!("{other:?}"),
     }
     // It changed the result: the vertical drift is held.

@@ -114,6 +114,121 @@ where
     }
 }
 
+/// The measurement dimension up to which an [`AnyOutcome`] holds its innovation and
+/// innovation covariance inline, without a heap allocation.
+pub const INLINE_OUTCOME_DIM: usize = 3;
+
+/// Entries of the inline buffer of an [`AnyOutcome`]: ν, then S column by column.
+const INLINE_VALUES: usize = INLINE_OUTCOME_DIM + INLINE_OUTCOME_DIM * INLINE_OUTCOME_DIM;
+
+/// An update's outcome with its dimension erased, to keep the outcomes of models of
+/// different dimensions in one list (a navigator's event log): the record of
+/// [`Outcome`], with the innovation and its covariance held inline up to
+/// [`INLINE_OUTCOME_DIM`] rows — so that making one allocates nothing — and on the heap
+/// above. [`Outcome::to_any`] makes one; [`Self::to_dyn`] gives back the owned form.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AnyOutcome<T: RealField + Copy> {
+    /// ν followed by S column by column: `dof + dof²` entries.
+    values: OutcomeValues<T>,
+    /// Normalised innovation squared νᵀ S⁻¹ ν.
+    pub nis: T,
+    /// Degrees of freedom (the measurement dimension).
+    pub dof: usize,
+    /// The gate's decision.
+    pub decision: GateDecision<T>,
+    /// Gauss–Newton iterations taken (1 for EKF and UKF; 0 when rejected).
+    pub iterations: usize,
+}
+
+/// The storage of an [`AnyOutcome`]'s innovation and covariance.
+#[derive(Debug, Clone, PartialEq)]
+enum OutcomeValues<T> {
+    /// Up to [`INLINE_OUTCOME_DIM`] rows; the entries past `dof + dof²` are zero.
+    Inline([T; INLINE_VALUES]),
+    Heap(Vec<T>),
+}
+
+impl<T: RealField + Copy> AnyOutcome<T> {
+    fn values(&self) -> &[T] {
+        let used = self.dof + self.dof * self.dof;
+        match &self.values {
+            OutcomeValues::Inline(v) => &v[..used],
+            OutcomeValues::Heap(v) => v,
+        }
+    }
+
+    /// Innovation ν = z ⊟ ẑ (length [`dof`](Self::dof)).
+    pub fn innovation(&self) -> nalgebra::DVectorView<'_, T> {
+        nalgebra::DVectorView::from_slice(&self.values()[..self.dof], self.dof)
+    }
+
+    /// Innovation covariance S (`dof × dof`).
+    pub fn innovation_covariance(&self) -> nalgebra::DMatrixView<'_, T> {
+        nalgebra::DMatrixView::from_slice(&self.values()[self.dof..], self.dof, self.dof)
+    }
+
+    /// Whether the update changed the belief.
+    pub fn applied(&self) -> bool {
+        self.decision.applied()
+    }
+
+    /// The outcome with owned run-time-dimension innovation and covariance.
+    pub fn to_dyn(&self) -> DynUpdateOutcome<T> {
+        Outcome::<T, Dyn> {
+            innovation: self.innovation().into_owned(),
+            innovation_covariance: self.innovation_covariance().into_owned(),
+            nis: self.nis,
+            dof: self.dof,
+            decision: self.decision,
+            iterations: self.iterations,
+        }
+    }
+}
+
+impl<T: RealField + Copy, D: Dim> Outcome<T, D>
+where
+    DefaultAllocator: Allocator<D> + Allocator<D, D>,
+{
+    /// The same outcome with its dimension erased ([`AnyOutcome`]): no allocation up to
+    /// [`INLINE_OUTCOME_DIM`] rows. Its dimension is the innovation's length; an
+    /// innovation covariance of another size (an outcome not made by an engine) is
+    /// kept as NaN.
+    pub fn to_any(&self) -> AnyOutcome<T> {
+        let nu = self.innovation.as_slice();
+        let m = nu.len();
+        let s = self.innovation_covariance.as_slice();
+        let nan = T::zero() / T::zero();
+        let values = match (m <= INLINE_OUTCOME_DIM, s.len() == m * m) {
+            (true, true) => {
+                let mut v = [T::zero(); INLINE_VALUES];
+                v[..m].copy_from_slice(nu);
+                v[m..m + m * m].copy_from_slice(s);
+                OutcomeValues::Inline(v)
+            }
+            (true, false) => {
+                let mut v = [T::zero(); INLINE_VALUES];
+                v[..m].copy_from_slice(nu);
+                v[m..m + m * m].fill(nan);
+                OutcomeValues::Inline(v)
+            }
+            (false, true) => OutcomeValues::Heap(nu.iter().chain(s).copied().collect()),
+            (false, false) => OutcomeValues::Heap(
+                nu.iter()
+                    .copied()
+                    .chain(core::iter::repeat_n(nan, m * m))
+                    .collect(),
+            ),
+        };
+        AnyOutcome {
+            values,
+            nis: self.nis,
+            dof: m,
+            decision: self.decision,
+            iterations: self.iterations,
+        }
+    }
+}
+
 /// The interface every engine implements, so that user code (navigators, Monte-Carlo
 /// harnesses) runs any engine on any model. [`crate::AnyEngine`] implements it by
 /// dispatching to an engine chosen at run time.
@@ -300,4 +415,69 @@ pub(crate) fn inject<T: RealField + Copy, S: Manifold<T, N>, const N: usize>(
         x.reset_covariance_mut(delta, p_post);
     }
     x_new
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+
+    fn outcome(m: usize, decision: GateDecision<f64>) -> DynUpdateOutcome<f64> {
+        Outcome {
+            innovation: DVector::from_fn(m, |i, _| i as f64 - 0.5),
+            innovation_covariance: DMatrix::from_fn(m, m, |i, j| 10.0 * i as f64 + j as f64 + 1.0),
+            nis: 2.5,
+            dof: m,
+            decision,
+            iterations: 1,
+        }
+    }
+
+    /// Inline (1–3 rows) and on the heap (4, 7): the same record back, through the
+    /// views and through `to_dyn`.
+    #[test]
+    fn any_outcome_keeps_the_record() {
+        for m in [1, 2, 3, 4, 7] {
+            let o = outcome(m, GateDecision::Rejected { threshold: 9.0 });
+            let a = o.to_any();
+            assert_eq!(
+                matches!(a.values, OutcomeValues::Inline(_)),
+                m <= INLINE_OUTCOME_DIM
+            );
+            assert_eq!(a.dof, m);
+            assert_eq!(
+                a.innovation(),
+                o.innovation.as_view::<Dyn, Const<1>, Const<1>, Dyn>()
+            );
+            assert_eq!(a.innovation_covariance().into_owned(), o.innovation_covariance);
+            assert_eq!(a.to_dyn(), o);
+            assert!(!a.applied());
+            assert_eq!(a.nis, 2.5);
+        }
+        let fixed = UpdateOutcome::<f64, 3> {
+            innovation: nalgebra::Vector3::new(1.0, 2.0, 3.0),
+            innovation_covariance: nalgebra::Matrix3::from_fn(|i, j| (i * 3 + j) as f64),
+            nis: 0.5,
+            dof: 3,
+            decision: GateDecision::Accepted,
+            iterations: 1,
+        };
+        let a = fixed.to_any();
+        assert!(a.applied());
+        assert_eq!(a.to_dyn(), fixed.to_dyn());
+        assert_eq!(a.innovation_covariance()[(2, 1)], 7.0);
+    }
+
+    /// An outcome whose covariance does not match its innovation keeps ν and a NaN S.
+    #[test]
+    fn any_outcome_of_an_inconsistent_record() {
+        for m in [2, 5] {
+            let mut o = outcome(m, GateDecision::Accepted);
+            o.innovation_covariance = DMatrix::zeros(m + 1, m);
+            let a = o.to_any();
+            assert_eq!(a.innovation().into_owned(), o.innovation);
+            assert_eq!(a.innovation_covariance().shape(), (m, m));
+            assert!(a.innovation_covariance().iter().all(|v| v.is_nan()));
+        }
+    }
 }

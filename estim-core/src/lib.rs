@@ -59,7 +59,9 @@ pub use consistency::{ChiSquareBounds, ConsistencyError, MonteCarloNees, MonteCa
 pub use dynamic::{Bound, DynMeasurement, Stack};
 pub use ekf::{CovarianceForm, Ekf, EkfConfig};
 pub use error::{FilterError, ModelError};
-pub use estimator::{Belief, DynUpdateOutcome, Estimator, Outcome, UpdateOutcome};
+pub use estimator::{
+    AnyOutcome, Belief, DynUpdateOutcome, Estimator, Outcome, UpdateOutcome, INLINE_OUTCOME_DIM,
+};
 pub use gate::{ChiSquareGate, Gate, GateDecision, NoGate};
 pub use lie::{
     GlobalSe2, GlobalSe3, GlobalSo3, Left, LieGroup, LocalSe2, LocalSe3, LocalSo3, Right, Se2, Se3, Side,
