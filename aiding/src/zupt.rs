@@ -38,8 +38,9 @@
 //!
 //! **Declared structure** (estim-core's `Structure`, which lets the engines skip the
 //! dense products with H): the plain ZUPT is the selection of the δv columns 3, 4, 5
-//! (and exactly linear: the velocity error is additive); the lever-arm ZUPT is zero on
-//! δp and δb_a and declares the column block δv..δb_g (3..15).
+//! (and exactly linear: the velocity error is additive), and so is a ZUPT whose lever
+//! arm is exactly zero; the lever-arm ZUPT is zero on δp and δb_a and declares the
+//! column block δv..δb_g (3..15).
 //!
 //! 10 mm at 36 °/s is |u| = 6.3 mm/s — two thirds of σ, on every stance sample: a plain
 //! ZUPT on such an IMU is biased (the truth does not satisfy its measurement equation),
@@ -132,7 +133,8 @@ fn finite3<T: RealField + Copy>(v: Vector3<T>, what: &'static str) -> Result<Vec
 /// axes, not bias corrected; it does not enter h without a lever arm, but a non-finite
 /// one is refused either way, [`ModelError::NonFinite`]). The innovation is the vector
 /// difference (estim-core's default). Declared structure: [`Structure::Selection`] of
-/// δv without a lever arm, [`Structure::Columns`] δv..δb_g with one.
+/// δv without a lever arm (or with one exactly zero), [`Structure::Columns`] δv..δb_g
+/// with one.
 ///
 /// # Example
 /// ```
@@ -288,16 +290,17 @@ impl<T: RealField + Copy> MeasurementModel<T, 15, 3> for Zupt<T> {
         Ok(h)
     }
 
-    /// Plain: the δv columns, exactly linear (the velocity error is additive). With a
+    /// Plain: the δv columns, exactly linear (the velocity error is additive); so is
+    /// a ZUPT whose lever arm is exactly zero (u = 0, H_φ = H_δbg = 0). With a non-zero
     /// lever arm: zero on δp and δb_a, so the column block δv..δb_g.
     fn structure(&self) -> Structure<3> {
         let v = InsState::<T>::VEL.start;
         match self.lever_arm_b {
-            None => Structure::Selection([v, v + 1, v + 2]),
-            Some(_) => Structure::Columns {
+            Some(r) if r != Vector3::zeros() => Structure::Columns {
                 start: v,
                 width: InsState::<T>::BG.end - v,
             },
+            _ => Structure::Selection([v, v + 1, v + 2]),
         }
     }
 }

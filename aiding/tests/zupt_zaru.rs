@@ -352,8 +352,8 @@ proptest! {
 
     /// Every structure the ZUPT and ZARU declare holds at random states and gyro
     /// samples ([`check_structure`]: unit rows and linearity for a selection, zeros
-    /// outside a column block): plain ZUPT the δv selection 3..6; lever-arm ZUPT the
-    /// columns δv..δb_g (3..15); ZARU on all axes, and perpendicular to body y (rows
+    /// outside a column block): plain ZUPT, and one with a zero lever arm, the δv
+    /// selection 3..6; lever-arm ZUPT the columns δv..δb_g (3..15); ZARU on all axes, and perpendicular to body y (rows
     /// body x and z), selections of δb_g; perpendicular to a general axis (rows not
     /// unit rows), the δb_g column block. Declaring the lever-arm ZUPT a δv selection,
     /// or the plain ZUPT the δp block, is caught.
@@ -372,9 +372,11 @@ proptest! {
         let r = Vector3::from(r);
         let plain = Zupt::<f64>::default();
         let lever = plain.with_lever_arm(r).unwrap();
+        let zero_arm = plain.with_lever_arm(Vector3::zeros()).unwrap();
         prop_assert_eq!(plain.structure(), Structure::Selection([3, 4, 5]));
         prop_assert_eq!(lever.structure(), Structure::Columns { start: 3, width: 12 });
-        for m in [plain, lever] {
+        prop_assert_eq!(zero_arm.structure(), Structure::Selection([3, 4, 5]));
+        for m in [plain, lever, zero_arm] {
             let check = check_structure(&m, &x, &gyro).unwrap();
             prop_assert!(check.is_ok(), "{}", check.unwrap_err());
         }
