@@ -251,7 +251,35 @@ macro_rules! compound_state {
                         &self.$field,
                         &injected.fixed_rows::<$dim>(Self::$konst.start).into_owned(),
                     );
-                    if g_k != nalgebra::SMatrix::<$t, $dim, $dim>::identity() {
+                    let diagonal = (0..$dim).all(|i| (0..$dim).all(|j| i == j || g_k[(i, j)] == nalgebra::zero::<$t>()));
+                    if g_k == nalgebra::SMatrix::<$t, $dim, $dim>::identity() {
+                        // Nothing to transform.
+                    } else if diagonal {
+                        // The same numbers as the general branch below (whose products
+                        // with G_k's zeros add nothing), without the 3×N products: rows
+                        // and columns k scaled, the diagonal block by both sides and
+                        // symmetrised alike.
+                        let start = Self::$konst.start;
+                        let half: $t = nalgebra::convert(0.5);
+                        let n = p.nrows();
+                        for i in 0..$dim {
+                            let (r, gi) = (start + i, g_k[(i, i)]);
+                            for c in (0..start).chain(start + $dim..n) {
+                                let v = gi * p[(r, c)];
+                                p[(r, c)] = v;
+                                p[(c, r)] = v;
+                            }
+                        }
+                        for j in 0..$dim {
+                            for i in 0..=j {
+                                let (gi, gj) = (g_k[(i, i)], g_k[(j, j)]);
+                                let pij = p[(start + i, start + j)];
+                                let v = ((gi * pij) * gj + (gj * pij) * gi) * half;
+                                p[(start + i, start + j)] = v;
+                                p[(start + j, start + i)] = v;
+                            }
+                        }
+                    } else {
                         let start = Self::$konst.start;
                         let rows = g_k * p.fixed_rows::<$dim>(start);
                         let kk = rows.fixed_columns::<$dim>(start) * g_k.transpose();
