@@ -11,6 +11,7 @@
 //! | `dense/ins15_predict` | the generic dense path of the same predict: F and Q_c written as 15×15 matrices, [`discretise`] with dense products, dense `Φ P Φᵀ + Q_d` — the "before" of the structured pair |
 //! | `pipeline/paper_trial` (`benches/pipeline.rs`) | the simulated paper protocol (20 laps, ≈ 1290 s at 100 Hz, gx3-25 errors, 36 °/s rotation for 10 laps) through the navigator with its committed setup ([`setups::rotating_gx3_25`]: detector, ZUPT, ZARU), simulation excluded |
 //! | `pipeline/openshoe` (`benches/pipeline.rs`) | the real 820 Hz OpenShoe log through the navigator at OpenShoe's settings (skipped with a message when `../shared/data` is absent) |
+//! | `pipeline/{paper_trial,openshoe}_stream` (`benches/pipeline.rs`) | the same walks streamed through `push_into` into one reused epoch, without building the trajectory |
 //!
 //! The pipelines report `Throughput::Elements(samples)`, so criterion prints IMU
 //! samples per second.

@@ -10,6 +10,10 @@
 //! - `pipeline/openshoe`: the real 820 Hz OpenShoe figure-eight
 //!   (`../shared/data/openshoe-adis16367-820hz`) at OpenShoe's settings (as in
 //!   `aiding/tests/navigator.rs`); skipped with a message when the file is absent.
+//! - `pipeline/paper_trial_stream`, `pipeline/openshoe_stream`: the same walks streamed
+//!   ([`PedestrianNavigator::push_into`] into one reused epoch, as a unit on a foot
+//!   runs it): the same navigation without building the walk's trajectory, which
+//!   allocates nothing per sample.
 //!
 //! Run: `cargo bench --bench pipeline` (10 samples of each walk, 8 s measurement).
 
@@ -112,6 +116,17 @@ fn navigate(
     nav.run(samples).expect("navigation")
 }
 
+/// Every sample through `push_into` into one reused epoch; the number of epochs
+/// written.
+fn stream(nav: &mut estim_aiding::navigator::DefaultNavigator, samples: &[ImuSample<f64>]) -> usize {
+    let mut epoch = nav.blank_epoch();
+    let mut written = 0;
+    for s in samples {
+        written += usize::from(nav.push_into(s, &mut epoch).expect("navigation"));
+    }
+    written
+}
+
 fn pipelines(c: &mut Criterion<Clock>) {
     let mut g = c.benchmark_group("pipeline");
     g.sample_size(10);
@@ -137,6 +152,9 @@ fn pipelines(c: &mut Criterion<Clock>) {
         g.throughput(Throughput::Elements(samples.len() as u64));
         g.bench_function(name, |b| {
             b.iter_batched_ref(make, |nav| navigate(nav, samples), BatchSize::LargeInput)
+        });
+        g.bench_function(format!("{name}_stream"), |b| {
+            b.iter_batched_ref(make, |nav| stream(nav, samples), BatchSize::LargeInput)
         });
     }
     g.finish();
