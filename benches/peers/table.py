@@ -72,7 +72,12 @@ def main():
         ratio = f"{theirs / ours:.0f}×" if ours and theirs else "—"
         gflops = f"{flops / ours:.1f}" if ours and flops else "—"
         print(f"| {label} (`{bench_id}`) | {fmt_time(ours)} | {fmt_time(theirs)} | {ratio} | {gflops} |")
-    for bench_id in ("pipeline/paper_trial", "pipeline/openshoe"):
+    for bench_id in (
+        "pipeline/paper_trial",
+        "pipeline/openshoe",
+        "pipeline/paper_trial_stream",
+        "pipeline/openshoe_stream",
+    ):
         ns = median_ns(root, bench_id)
         samples = throughput(root, bench_id)
         rate = f"{samples / ns * 1e9 / 1e3:.0f} k samples/s, " if ns and samples else ""
