@@ -426,6 +426,36 @@ mod tests {
     use super::*;
     use nalgebra::Matrix2;
 
+    /// `triu(A) + triu(A, 1)ᵀ` entry by entry, at sizes from 1 to 24, in f64 and f32.
+    #[test]
+    fn mirror_upper_copies_the_upper_triangle() {
+        fn check<const N: usize>() {
+            let a =
+                SMatrix::<f64, N, N>::from_fn(|i, j| ((i * N + j) as f64 * 0.73).sin() + (i as f64) * 10.0);
+            let mut m = a;
+            mirror_upper(&mut m);
+            let expected = SMatrix::<f64, N, N>::from_fn(|i, j| if i <= j { a[(i, j)] } else { a[(j, i)] });
+            assert_eq!(m, expected, "N = {N}");
+            let a32 = a.cast::<f32>();
+            let mut m32 = a32;
+            mirror_upper(&mut m32);
+            assert_eq!(m32, expected.cast::<f32>(), "f32, N = {N}");
+        }
+        check::<1>();
+        check::<2>();
+        check::<3>();
+        check::<4>();
+        check::<5>();
+        check::<7>();
+        check::<8>();
+        check::<9>();
+        check::<12>();
+        check::<15>();
+        check::<16>();
+        check::<17>();
+        check::<24>();
+    }
+
     #[test]
     fn symmetrize_is_the_mean_with_the_transpose_exactly() {
         let a = SMatrix::<f64, 7, 7>::from_fn(|i, j| {
