@@ -468,6 +468,50 @@ mod tests {
         assert_eq!(a.innovation_covariance()[(2, 1)], 7.0);
     }
 
+    /// `check_noise` finds an asymmetry at every off-diagonal pair (above and below the
+    /// tolerance √ε · max |q|), a NaN anywhere and a negative diagonal entry.
+    #[test]
+    fn check_noise_finds_every_asymmetric_pair() {
+        fn run<const N: usize>() {
+            let a = SMatrix::<f64, N, N>::from_fn(|i, j| ((i * N + j) as f64 * 0.41).sin());
+            let q = a * a.transpose() + SMatrix::<f64, N, N>::identity();
+            assert!(check_noise(&q, "Q").is_ok());
+            let scale = q.amax();
+            for i in 0..N {
+                for j in 0..N {
+                    if i == j {
+                        continue;
+                    }
+                    let mut bad = q;
+                    bad[(i, j)] += 1e-6 * scale;
+                    assert!(
+                        matches!(
+                            check_noise(&bad, "Q"),
+                            Err(FilterError::NotSymmetric { what: "Q", .. })
+                        ),
+                        "N = {N}, ({i}, {j})"
+                    );
+                    let mut fine = q;
+                    fine[(i, j)] += 1e-10 * scale;
+                    assert!(check_noise(&fine, "Q").is_ok(), "N = {N}, ({i}, {j})");
+                    let mut nan = q;
+                    nan[(i, j)] = f64::NAN;
+                    assert!(matches!(check_noise(&nan, "Q"), Err(FilterError::NonFinite("Q"))));
+                }
+                let mut negative = q;
+                negative[(i, i)] = -1.0;
+                assert!(matches!(
+                    check_noise(&negative, "Q"),
+                    Err(FilterError::NotPositiveDefinite { what: "Q" })
+                ));
+            }
+        }
+        run::<1>();
+        run::<2>();
+        run::<5>();
+        run::<15>();
+    }
+
     /// An outcome whose covariance does not match its innovation keeps ν and a NaN S.
     #[test]
     fn any_outcome_of_an_inconsistent_record() {

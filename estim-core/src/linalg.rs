@@ -17,7 +17,8 @@ mod avx;
 pub fn all_finite<T: RealField + Copy, const R: usize, const C: usize>(a: &SMatrix<T, R, C>) -> bool {
     const LANES: usize = 8;
     if R * C < 2 * LANES {
-        return a.as_slice().iter().all(|v| v.is_finite());
+        // Every entry tested, without a branch per entry (the vectors of a state).
+        return a.as_slice().iter().fold(true, |ok, v| ok & v.is_finite());
     }
     // f64 on a CPU with AVX2 (checked once, at run time): the same test on 4-vectors.
     #[cfg(target_arch = "x86_64")]

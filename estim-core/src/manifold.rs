@@ -205,7 +205,8 @@ macro_rules! compound_state {
                 out
             }
             fn is_finite(&self) -> bool {
-                true $(&& <$fty as $crate::Manifold<$t, $dim>>::is_finite(&self.$field))+
+                // Every part tested, without a branch per part.
+                true $(& <$fty as $crate::Manifold<$t, $dim>>::is_finite(&self.$field))+
             }
             // The parts' own ⊞ and ⊟ at a point, each prepared once.
             fn boxplus_at(&self) -> impl Fn(&nalgebra::SVector<$t, { 0 $(+ $dim)+ }>) -> Self + '_ {

@@ -174,7 +174,7 @@ impl<T: RealField + Copy> Manifold<T, 3> for GeodeticPosition<T> {
     }
 
     fn is_finite(&self) -> bool {
-        self.lat.is_finite() && self.lon.is_finite() && self.h.is_finite()
+        self.lat.is_finite() & self.lon.is_finite() & self.h.is_finite()
     }
 
     /// `G = ∂[(p ⊞ δ) ⊟ (p ⊞ δ̂)]/∂δ` at δ = δ̂: diagonal, the ratio of the metric
