@@ -360,6 +360,17 @@ const fn at(r: usize, c: usize) -> usize {
     N * c + r
 }
 
+/// Rows `r0..r0 + 4` of columns `c0..c0 + 4`, a vector a column.
+#[inline(always)]
+fn load_tile(m: &[f64], r0: usize, c0: usize) -> [core::arch::x86_64::__m256d; 4] {
+    [
+        load4(m, at(r0, c0)),
+        load4(m, at(r0, c0 + 1)),
+        load4(m, at(r0, c0 + 2)),
+        load4(m, at(r0, c0 + 3)),
+    ]
+}
+
 /// The 4×4 transpose of the rows `a`.
 #[inline(always)]
 fn transpose4(simd: V3, a: [core::arch::x86_64::__m256d; 4]) -> [core::arch::x86_64::__m256d; 4] {
@@ -384,14 +395,7 @@ fn transpose4(simd: V3, a: [core::arch::x86_64::__m256d; 4]) -> [core::arch::x86
 fn mirror_lower(simd: V3, m: &mut [f64]) {
     for bi in 0..3 {
         for bj in bi + 1..4 {
-            let (r0, c0) = (4 * bj, 4 * bi);
-            let a = [
-                load4(m, at(r0, c0)),
-                load4(m, at(r0, c0 + 1)),
-                load4(m, at(r0, c0 + 2)),
-                load4(m, at(r0, c0 + 3)),
-            ];
-            let r = transpose4(simd, a);
+            let r = transpose4(simd, load_tile(m, 4 * bj, 4 * bi));
             for (u, v) in r.into_iter().enumerate() {
                 if 4 * bj + u < N {
                     store4(m, at(4 * bi, 4 * bj + u), v);
@@ -399,12 +403,7 @@ fn mirror_lower(simd: V3, m: &mut [f64]) {
             }
         }
         let b = 4 * bi;
-        let a = [
-            load4(m, at(b, b)),
-            load4(m, at(b, b + 1)),
-            load4(m, at(b, b + 2)),
-            load4(m, at(b, b + 3)),
-        ];
+        let a = load_tile(m, b, b);
         let r = transpose4(simd, a);
         let x = simd.avx;
         store4(m, at(b, b + 1), x._mm256_blend_pd::<0b0001>(a[1], r[1]));
