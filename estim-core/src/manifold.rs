@@ -252,7 +252,8 @@ macro_rules! compound_state {
                         &self.$field,
                         &injected.fixed_rows::<$dim>(Self::$konst.start).into_owned(),
                     );
-                    let diagonal = (0..$dim).all(|i| (0..$dim).all(|j| i == j || g_k[(i, j)] == nalgebra::zero::<$t>()));
+                    let diagonal = (0..$dim)
+                        .all(|i| (0..$dim).all(|j| i == j || g_k[(i, j)] == nalgebra::zero::<$t>()));
                     if g_k == nalgebra::SMatrix::<$t, $dim, $dim>::identity() {
                         // Nothing to transform.
                     } else if diagonal {
