@@ -130,10 +130,11 @@ const INLINE_VALUES: usize = INLINE_OUTCOME_DIM + INLINE_OUTCOME_DIM * INLINE_OU
 pub struct AnyOutcome<T: RealField + Copy> {
     /// ν followed by S column by column: `dof + dof²` entries.
     values: OutcomeValues<T>,
+    /// The measurement dimension (the length of `values` follows from it, so it is not
+    /// public).
+    dof: usize,
     /// Normalised innovation squared νᵀ S⁻¹ ν.
     pub nis: T,
-    /// Degrees of freedom (the measurement dimension).
-    pub dof: usize,
     /// The gate's decision.
     pub decision: GateDecision<T>,
     /// Gauss–Newton iterations taken (1 for EKF and UKF; 0 when rejected).
@@ -155,6 +156,11 @@ impl<T: RealField + Copy> AnyOutcome<T> {
             OutcomeValues::Inline(v) => &v[..used],
             OutcomeValues::Heap(v) => v,
         }
+    }
+
+    /// Degrees of freedom (the measurement dimension).
+    pub fn dof(&self) -> usize {
+        self.dof
     }
 
     /// Innovation ν = z ⊟ ẑ (length [`dof`](Self::dof)).
