@@ -40,7 +40,7 @@ use crate::estimator::{
     check_dt, check_noise, inject, Belief, DynUpdateOutcome, Estimator, Outcome, UpdateOutcome,
 };
 use crate::gate::Gate;
-use crate::linalg::{all_finite, symmetric_update_mut, symmetrize_mut};
+use crate::linalg::{all_finite, symmetric_update_into, symmetrize_mut};
 use crate::manifold::Manifold;
 use crate::model::{MeasurementModel, ProcessModel};
 use crate::observer::{Observer, PredictRecord, UpdateRecord};
@@ -247,11 +247,11 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
             }
             a_ht - &k * &r
         });
-        // P − K (H P) [− W Kᵀ] on the upper triangle of a copy of P, mirrored.
-        let mut p_post = *p;
-        symmetric_update_mut(&mut p_post, &k, &hp, w.as_ref());
-        let x_new = inject(x_prior, &delta, &mut p_post, self.config.reset);
-        self.belief.commit(x_new, &p_post)?;
+        // P − K (H P) [− W Kᵀ] on the upper triangle, mirrored, into the belief's scratch.
+        let (x_prior, p, p_post) = self.belief.with_scratch();
+        symmetric_update_into(p, p_post, &k, &hp, w.as_ref());
+        let x_new = inject(x_prior, &delta, p_post, self.config.reset);
+        self.belief.commit_scratch(x_new)?;
         self.report_update(&outcome);
         Ok(outcome)
     }
@@ -315,12 +315,12 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         P: ProcessModel<T, N, State = S>,
     {
         check_dt(dt, model.max_dt())?;
-        let x = self.belief.state();
         if !self.observer.wants_transition() && !self.observer.wants_cross_covariance() {
-            let mut p_new = SMatrix::<T, N, N>::zeros();
-            // P⁻ exactly symmetric by the trait's contract.
-            if let Some(x_new) = model.fused_step(x, u, dt, self.belief.covariance(), &mut p_new)? {
-                self.belief.commit(x_new, &p_new)?;
+            // P⁻ written into the belief's scratch, exactly symmetric and every entry
+            // written by the trait's contract.
+            let (x, p, p_new) = self.belief.with_scratch();
+            if let Some(x_new) = model.fused_step(x, u, dt, p, p_new)? {
+                self.belief.commit_scratch(x_new)?;
                 self.observer.on_predict(&PredictRecord {
                     dt,
                     belief: &self.belief,
@@ -330,6 +330,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
                 return Ok(());
             }
         }
+        let x = self.belief.state();
         let step = model.discretise(x, u, dt)?;
         let numerical;
         let phi = match &step.transition {

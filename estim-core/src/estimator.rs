@@ -13,10 +13,32 @@ use crate::model::{MeasurementModel, ProcessModel};
 
 /// A Gaussian belief on a manifold: nominal state `x̂` and covariance `P` of the
 /// error δ, with `x = x̂ ⊞ δ`, `δ ~ N(0, P)`.
-#[derive(Debug, Clone, PartialEq)]
+///
+/// It holds a second N×N buffer beside P: the engines write the next step's P there
+/// and a step that passes its checks makes it the live one, so a step copies no
+/// covariance into the belief and a failed one leaves P as it was. Equality and the
+/// debug form see only x̂ and P.
+#[derive(Clone)]
 pub struct Belief<T: RealField + Copy, S, const N: usize> {
     x: S,
-    p: SMatrix<T, N, N>,
+    /// `p[live]` is P; the other is scratch (stale, never read before written).
+    p: [SMatrix<T, N, N>; 2],
+    live: bool,
+}
+
+impl<T: RealField + Copy, S: PartialEq, const N: usize> PartialEq for Belief<T, S, N> {
+    fn eq(&self, other: &Self) -> bool {
+        self.x == other.x && self.p[usize::from(self.live)] == other.p[usize::from(other.live)]
+    }
+}
+
+impl<T: RealField + Copy, S: core::fmt::Debug, const N: usize> core::fmt::Debug for Belief<T, S, N> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Belief")
+            .field("x", &self.x)
+            .field("p", &self.p[usize::from(self.live)])
+            .finish()
+    }
 }
 
 impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize> Belief<T, S, N> {
@@ -33,7 +55,12 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize> Belief<T, S, N> {
             return Err(FilterError::NonFinite("state"));
         }
         validate_covariance(&p, "P")?;
-        Ok(Self { x, p: symmetrize(&p) })
+        let p = symmetrize(&p);
+        Ok(Self {
+            x,
+            p: [p, p],
+            live: false,
+        })
     }
 
     /// The nominal state x̂.
@@ -43,7 +70,19 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize> Belief<T, S, N> {
 
     /// The error covariance P.
     pub fn covariance(&self) -> &SMatrix<T, N, N> {
-        &self.p
+        &self.p[usize::from(self.live)]
+    }
+
+    /// The state, P, and the scratch buffer the next P is written into (its contents
+    /// are stale) before [`Self::commit_scratch`].
+    pub(crate) fn with_scratch(&mut self) -> (&S, &SMatrix<T, N, N>, &mut SMatrix<T, N, N>) {
+        let (first, second) = self.p.split_at_mut(1);
+        let (live, scratch) = if !self.live {
+            (&first[0], &mut second[0])
+        } else {
+            (&second[0], &mut first[0])
+        };
+        (&self.x, live, scratch)
     }
 
     /// Replace the belief only if the new one passes the cheap post-step checks.
@@ -53,7 +92,19 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize> Belief<T, S, N> {
         }
         sanity_check_covariance(p, "P after step")?;
         self.x = x;
-        self.p = *p;
+        self.p[usize::from(self.live)] = *p;
+        Ok(())
+    }
+
+    /// [`Self::commit`] of `x` and the scratch buffer's P (see [`Self::with_scratch`]),
+    /// which becomes the live one without a copy; on an error the belief is unchanged.
+    pub(crate) fn commit_scratch(&mut self, x: S) -> Result<(), FilterError> {
+        if !x.is_finite() {
+            return Err(FilterError::NonFinite("state after step"));
+        }
+        sanity_check_covariance(&self.p[usize::from(!self.live)], "P after step")?;
+        self.x = x;
+        self.live = !self.live;
         Ok(())
     }
 }
@@ -441,6 +492,39 @@ mod tests {
 
     /// Inline (1–3 rows) and on the heap (4, 7): the same record back, through the
     /// views and through `to_dyn`.
+    /// The scratch becomes P only through a commit that passes its checks; a failed
+    /// one leaves the belief as it was, and equality sees x̂ and P only.
+    #[test]
+    fn the_scratch_is_committed_only_when_it_passes() {
+        let p0 = SMatrix::<f64, 2, 2>::new(2.0, 0.5, 0.5, 1.0);
+        let x0 = SVector::<f64, 2>::new(1.0, -1.0);
+        let mut b = Belief::new(x0, p0).unwrap();
+        let before = b.clone();
+        for bad in [f64::NAN, -1.0] {
+            let (_, _, scratch) = b.with_scratch();
+            *scratch = SMatrix::from_diagonal_element(bad);
+            assert!(b.commit_scratch(SVector::<f64, 2>::new(3.0, 4.0)).is_err());
+            assert_eq!(b, before);
+            assert_eq!(b.covariance(), &p0);
+            assert_eq!(b.state(), &x0);
+        }
+        let (_, _, scratch) = b.with_scratch();
+        *scratch = SMatrix::from_diagonal_element(0.25);
+        assert!(b.commit_scratch(SVector::from_element(f64::INFINITY)).is_err());
+        assert_eq!(b, before);
+        // Twice, so that both buffers take the live role.
+        for v in [0.25, 0.5] {
+            let (x, p, scratch) = b.with_scratch();
+            assert_eq!((x, p), (&x0, &p0));
+            *scratch = SMatrix::from_diagonal_element(v);
+            b.commit_scratch(x0).unwrap();
+            assert_eq!(b.covariance(), &SMatrix::<f64, 2, 2>::from_diagonal_element(v));
+            assert_ne!(b, before);
+            b.commit(x0, &p0).unwrap();
+            assert_eq!(b, before);
+        }
+    }
+
     #[test]
     fn any_outcome_keeps_the_record() {
         for m in [1, 2, 3, 4, 7] {

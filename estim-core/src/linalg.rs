@@ -294,9 +294,8 @@ pub fn low_rank_update_mut<T, D, const N: usize>(
 /// vectorises), then mirrored onto the lower one. About half the multiply–adds of
 /// [`low_rank_update_mut`], and the result is exactly symmetric. The upper entries are
 /// the same numbers [`low_rank_update_mut`] gives (the `K B` terms first, `m` in order).
-/// In f64 on an x86-64 CPU with AVX2 (checked once, at run time), up to four rows of B
-/// take a form on 4-vectors: the same operations per entry, so the same numbers to the
-/// bit.
+/// The engines use [`symmetric_update_into`], which writes the result into a second
+/// matrix.
 pub fn symmetric_update_mut<T, D, const N: usize>(
     p: &mut SMatrix<T, N, N>,
     k: &OMatrix<T, Const<N>, D>,
@@ -307,14 +306,35 @@ pub fn symmetric_update_mut<T, D, const N: usize>(
     D: Dim,
     DefaultAllocator: Allocator<Const<N>, D> + Allocator<D, Const<N>>,
 {
+    symmetric_update_portable(p, k, b, w);
+    mirror_upper(p);
+}
+
+/// [`symmetric_update_mut`] of `p` written into `out` (every entry; `out`'s numbers
+/// on entry are not read): the same numbers, without first copying P. In f64 on an
+/// x86-64 CPU with AVX2 (checked once, at run time), up to four rows of B take a form
+/// on 4-vectors that reads P and writes `out`: the same operations per entry, so the
+/// same numbers to the bit.
+pub fn symmetric_update_into<T, D, const N: usize>(
+    p: &SMatrix<T, N, N>,
+    out: &mut SMatrix<T, N, N>,
+    k: &OMatrix<T, Const<N>, D>,
+    b: &OMatrix<T, D, Const<N>>,
+    w: Option<&OMatrix<T, Const<N>, D>>,
+) where
+    T: RealField + Copy,
+    D: Dim,
+    DefaultAllocator: Allocator<Const<N>, D> + Allocator<D, Const<N>>,
+{
     #[cfg(target_arch = "x86_64")]
-    let done = avx::symmetric_update(p, k, b, w);
+    let done = avx::symmetric_update(p, out, k, b, w);
     #[cfg(not(target_arch = "x86_64"))]
     let done = false;
     if !done {
-        symmetric_update_portable(p, k, b, w);
+        out.copy_from(p);
+        symmetric_update_portable(out, k, b, w);
     }
-    mirror_upper(p);
+    mirror_upper(out);
 }
 
 /// The upper triangle of [`symmetric_update_mut`] in portable code (any scalar, any
@@ -569,11 +589,11 @@ mod tests {
             }
             // The dispatched update (the vector form where the CPU has it) and the
             // portable one.
-            let mut sym = p;
-            symmetric_update_mut(&mut sym, &k, &b, second.then_some(&w));
+            // Over stale numbers, which must all be overwritten.
+            let mut sym = SMatrix::<f64, N, N>::repeat(f64::NAN);
+            symmetric_update_into(&p, &mut sym, &k, &b, second.then_some(&w));
             let mut portable = p;
-            symmetric_update_portable(&mut portable, &k, &b, second.then_some(&w));
-            mirror_upper(&mut portable);
+            symmetric_update_mut(&mut portable, &k, &b, second.then_some(&w));
             for c in 0..N {
                 for r in 0..=c {
                     for (form, y) in [("dispatched", &sym), ("portable", &portable)] {

@@ -172,7 +172,8 @@ pub trait ProcessModel<T: RealField + Copy, const N: usize> {
     /// and Q_d as N×N matrices, written into every entry of `out` and exactly symmetric
     /// (the engine stores `out` as `P⁻` as it is, without symmetrising it again), so
     /// that the two can share their work; `Ok(None)` (the default), `out` untouched,
-    /// when the model has none.
+    /// when the model has none. `out` holds stale numbers on entry (the engine's
+    /// scratch): none may be read.
     ///
     /// The EKF takes it when its observer needs neither Φ nor the cross-covariance
     /// ([`Observer::wants_transition`](crate::Observer::wants_transition),

@@ -68,10 +68,12 @@ impl pulp::NullaryFnOnce for Finite<'_> {
 }
 
 /// Runs the vector update when `T` is `f64`, B has one to four rows and the CPU has
-/// AVX2 and FMA; returns whether it did (P is then updated on its upper triangle and
-/// part of its lower one, which the caller's mirror overwrites; else untouched).
+/// AVX2 and FMA; returns whether it did (`out` then holds the update of `p` on its
+/// upper triangle and part of its lower one, which the caller's mirror overwrites;
+/// else `out` is untouched).
 pub(super) fn symmetric_update<T, D, const N: usize>(
-    p: &mut SMatrix<T, N, N>,
+    p: &SMatrix<T, N, N>,
+    out: &mut SMatrix<T, N, N>,
     k: &OMatrix<T, Const<N>, D>,
     b: &OMatrix<T, D, Const<N>>,
     w: Option<&OMatrix<T, Const<N>, D>>,
@@ -82,7 +84,8 @@ where
     DefaultAllocator: Allocator<Const<N>, D> + Allocator<D, Const<N>>,
 {
     let m = b.nrows();
-    let (Some(k), Some(b)) = (
+    let (Some(p), Some(k), Some(b)) = (
+        (p as &dyn Any).downcast_ref::<SMatrix<f64, N, N>>(),
         (k as &dyn Any).downcast_ref::<OMatrix<f64, Const<N>, D>>(),
         (b as &dyn Any).downcast_ref::<OMatrix<f64, D, Const<N>>>(),
     ) else {
@@ -95,84 +98,106 @@ where
             None => return false,
         },
     };
-    let Some(p) = (p as &mut dyn Any).downcast_mut::<SMatrix<f64, N, N>>() else {
+    let Some(out) = (out as &mut dyn Any).downcast_mut::<SMatrix<f64, N, N>>() else {
         return false;
     };
     let Some(simd) = V3::try_new() else {
         return false;
     };
-    let (k, b) = (k.as_slice(), b.as_slice());
+    let (p, out, k, b) = (p.as_slice(), out.as_mut_slice(), k.as_slice(), b.as_slice());
+    macro_rules! run {
+        ($q:literal) => {
+            match w {
+                None => simd.vectorize(Update::<N, $q, false> {
+                    simd,
+                    p,
+                    out,
+                    k,
+                    b,
+                    w: k,
+                }),
+                Some(w) => simd.vectorize(Update::<N, $q, true> {
+                    simd,
+                    p,
+                    out,
+                    k,
+                    b,
+                    w,
+                }),
+            }
+        };
+    }
     match m {
-        1 => simd.vectorize(Update::<N, 1> { simd, p, k, b, w }),
-        2 => simd.vectorize(Update::<N, 2> { simd, p, k, b, w }),
-        3 => simd.vectorize(Update::<N, 3> { simd, p, k, b, w }),
-        4 => simd.vectorize(Update::<N, 4> { simd, p, k, b, w }),
+        1 => run!(1),
+        2 => run!(2),
+        3 => run!(3),
+        4 => run!(4),
         _ => return false,
     }
     true
 }
 
-/// The update's arguments (K, B and W column-major); `call` runs inside
-/// `V3::vectorize`, compiled for AVX2 (everything it calls is inlined into it).
-struct Update<'a, const N: usize, const Q: usize> {
+/// The update's arguments (P, K, B and W column-major, W read only when `JOSEPH`);
+/// `call` runs inside `V3::vectorize`, compiled for AVX2 (everything it calls is
+/// inlined into it).
+struct Update<'a, const N: usize, const Q: usize, const JOSEPH: bool> {
     simd: V3,
-    p: &'a mut SMatrix<f64, N, N>,
+    p: &'a [f64],
+    out: &'a mut [f64],
     k: &'a [f64],
     b: &'a [f64],
-    w: Option<&'a [f64]>,
+    w: &'a [f64],
 }
 
-#[inline(always)]
-fn sub_products<const Q: usize>(
-    simd: V3,
-    mut x: f64x4,
-    cols: &[&[[f64; 4]]; Q],
-    v: usize,
-    scale: &[f64; Q],
-) -> f64x4 {
-    for q in 0..Q {
-        let prod = simd.mul_f64x4(pulp::cast(cols[q][v]), simd.splat_f64x4(scale[q]));
-        x = simd.sub_f64x4(x, prod);
-    }
-    x
-}
-
-impl<const N: usize, const Q: usize> pulp::NullaryFnOnce for Update<'_, N, Q> {
+impl<const N: usize, const Q: usize, const JOSEPH: bool> pulp::NullaryFnOnce for Update<'_, N, Q, JOSEPH> {
     type Output = ();
 
     #[inline(always)]
     fn call(self) {
-        let Update { simd, p, k, b, w } = self;
-        // The columns of K and W, and their whole vectors.
-        let k_cols: [&[f64]; Q] = core::array::from_fn(|q| &k[q * N..(q + 1) * N]);
-        let k_vecs: [&[[f64; 4]]; Q] = core::array::from_fn(|q| pulp::as_arrays::<4, f64>(k_cols[q]).0);
-        let w_cols: Option<[&[f64]; Q]> = w.map(|w| core::array::from_fn(|q| &w[q * N..(q + 1) * N]));
-        let w_vecs: Option<[&[[f64; 4]]; Q]> =
-            w_cols.map(|w| core::array::from_fn(|q| pulp::as_arrays::<4, f64>(w[q]).0));
-        for (c, col) in p.as_mut_slice().chunks_exact_mut(N).enumerate() {
-            let bq: [f64; Q] = core::array::from_fn(|q| b[c * Q + q]);
-            let kc: [f64; Q] = core::array::from_fn(|q| k_cols[q][c]);
-            let (vecs, _) = pulp::as_arrays_mut::<4, f64>(col);
+        let Update {
+            simd,
+            p,
+            out,
+            k,
+            b,
+            w,
+        } = self;
+        // The whole vectors of each column of K and W.
+        let whole = N / 4;
+        let k_vecs: [&[[f64; 4]]; Q] =
+            core::array::from_fn(|q| &pulp::as_arrays::<4, f64>(&k[q * N..(q + 1) * N]).0[..whole]);
+        let w_vecs: [&[[f64; 4]]; Q] =
+            core::array::from_fn(|q| &pulp::as_arrays::<4, f64>(&w[q * N..(q + 1) * N]).0[..whole]);
+        for (c, (src, dst)) in p.chunks_exact(N).zip(out.chunks_exact_mut(N)).enumerate() {
+            let bq: [f64x4; Q] = core::array::from_fn(|q| simd.splat_f64x4(b[c * Q + q]));
+            let kc: [f64x4; Q] = core::array::from_fn(|q| simd.splat_f64x4(k[q * N + c]));
             // The vectors over rows 0..=c, within the whole vectors of the column.
-            let covered = (c / 4 + 1).min(vecs.len());
-            for (v, x) in vecs.iter_mut().enumerate().take(covered) {
-                let mut y = sub_products(simd, pulp::cast(*x), &k_vecs, v, &bq);
-                if let Some(w_vecs) = &w_vecs {
-                    y = sub_products(simd, y, w_vecs, v, &kc);
-                }
-                *x = pulp::cast(y);
-            }
-            for i in 4 * covered..=c {
-                let mut x = col[i];
+            let covered = (c / 4 + 1).min(whole);
+            let src_vecs = &pulp::as_arrays::<4, f64>(src).0[..covered];
+            let dst_vecs = &mut pulp::as_arrays_mut::<4, f64>(dst).0[..covered];
+            for (v, (x, y)) in src_vecs.iter().zip(dst_vecs.iter_mut()).enumerate() {
+                let mut acc: f64x4 = pulp::cast(*x);
                 for q in 0..Q {
-                    x -= k_cols[q][i] * bq[q];
+                    acc = simd.sub_f64x4(acc, simd.mul_f64x4(pulp::cast(k_vecs[q][v]), bq[q]));
                 }
-                if let Some(w_cols) = &w_cols {
+                if JOSEPH {
                     for q in 0..Q {
-                        x -= w_cols[q][i] * kc[q];
+                        acc = simd.sub_f64x4(acc, simd.mul_f64x4(pulp::cast(w_vecs[q][v]), kc[q]));
                     }
                 }
-                col[i] = x;
+                *y = pulp::cast(acc);
+            }
+            for i in 4 * covered..=c {
+                let mut x = src[i];
+                for q in 0..Q {
+                    x -= k[q * N + i] * b[c * Q + q];
+                }
+                if JOSEPH {
+                    for q in 0..Q {
+                        x -= w[q * N + i] * k[q * N + c];
+                    }
+                }
+                dst[i] = x;
             }
         }
     }
