@@ -237,11 +237,12 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         // bit).
         let w = (self.config.covariance_form == CovarianceForm::Joseph).then(|| {
             let mut a_ht = p_ht;
-            for j in 0..k.ncols() {
-                for c in 0..a_ht.ncols() {
+            let n = N.max(1);
+            for (j, k_j) in k.as_slice().chunks_exact(n).enumerate() {
+                for (c, a_c) in a_ht.as_mut_slice().chunks_exact_mut(n).enumerate() {
                     let b = hph[(j, c)];
-                    for i in 0..N {
-                        a_ht[(i, c)] -= k[(i, j)] * b;
+                    for (a, &kv) in a_c.iter_mut().zip(k_j) {
+                        *a -= kv * b;
                     }
                 }
             }

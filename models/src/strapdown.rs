@@ -343,6 +343,42 @@ pub trait StrapdownInput<T: RealField + Copy> {
         interpolation: SpecificForceInterpolation,
         dt: T,
     ) -> BodyIncrements<T>;
+
+    /// The increments of many states' steps over this one input, with the Earth terms
+    /// off: `out[l]` is [`bias_corrected`](Self::bias_corrected) with `(b_g[l],
+    /// b_a[l])` and then [`body_increments`](Self::body_increments)`(None,
+    /// interpolation, dt)`, for the `min` of the three lengths (the sigma points of an
+    /// unscented transform differ only in their biases here). An input form may
+    /// compute several at once; the numbers must be those of the two calls. The
+    /// default makes the two calls for each.
+    fn corrected_body_increments(
+        &self,
+        b_g: &[Vector3<T>],
+        b_a: &[Vector3<T>],
+        interpolation: SpecificForceInterpolation,
+        dt: T,
+        out: &mut [BodyIncrements<T>],
+    ) where
+        Self: Sized,
+    {
+        corrected_body_increments_each(self, b_g, b_a, interpolation, dt, out);
+    }
+}
+
+/// [`StrapdownInput::corrected_body_increments`] one state at a time.
+fn corrected_body_increments_each<T: RealField + Copy, U: StrapdownInput<T>>(
+    u: &U,
+    b_g: &[Vector3<T>],
+    b_a: &[Vector3<T>],
+    interpolation: SpecificForceInterpolation,
+    dt: T,
+    out: &mut [BodyIncrements<T>],
+) {
+    for ((bg, ba), o) in b_g.iter().zip(b_a).zip(out) {
+        *o = u
+            .bias_corrected(bg, ba, dt)
+            .body_increments(None, interpolation, dt);
+    }
 }
 
 impl<T: RealField + Copy> StrapdownInput<T> for ImuInterval<T> {
@@ -399,6 +435,26 @@ impl<T: RealField + Copy> StrapdownInput<T> for ImuInterval<T> {
             }
         };
         BodyIncrements { alpha_nb, dv_b }
+    }
+
+    /// On 4-vectors, four states at a time, for f64 on an x86-64 CPU with AVX2 and
+    /// the body-frame interpolation (the same operations in the same order, so the
+    /// same numbers); one at a time otherwise.
+    fn corrected_body_increments(
+        &self,
+        b_g: &[Vector3<T>],
+        b_a: &[Vector3<T>],
+        interpolation: SpecificForceInterpolation,
+        dt: T,
+        out: &mut [BodyIncrements<T>],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if interpolation == SpecificForceInterpolation::Body
+            && avx2::interval_increments(self, b_g, b_a, dt, out)
+        {
+            return;
+        }
+        corrected_body_increments_each(self, b_g, b_a, interpolation, dt, out);
     }
 }
 
@@ -1073,5 +1129,56 @@ mod tests {
         let y = step(&c, &x, &imu, 0.01).unwrap();
         assert!(y.is_finite());
         assert!((y.q_bn.angle_to(&x.q_bn) - 1e-3).abs() < 1e-5);
+    }
+
+    proptest::proptest! {
+        /// The batched increments are the two scalar calls' to the bit, for 0–9 states
+        /// (whole and partial batches of four), both interpolations and both input
+        /// forms (the increments' default), f64 and f32.
+        #[test]
+        fn corrected_body_increments_are_the_scalar_calls(
+            rates in proptest::collection::vec(-5.0..5.0f64, 12),
+            biases in proptest::collection::vec(-0.5..0.5f64, 54),
+            n in 0usize..=9,
+            dt in 1e-3..0.05f64,
+        ) {
+            let v = |a: &[f64]| Vector3::new(a[0], a[1], a[2]);
+            let interval = ImuInterval::new(
+                ImuRates::new(v(&rates[0..3]), v(&rates[3..6]) * 3.0),
+                ImuRates::new(v(&rates[6..9]), v(&rates[9..12]) * 3.0),
+            );
+            let b_g: Vec<_> = (0..n).map(|l| v(&biases[6 * l..6 * l + 3])).collect();
+            let b_a: Vec<_> = (0..n).map(|l| v(&biases[6 * l + 3..6 * l + 6]) * 2.0).collect();
+            let zero = BodyIncrements { alpha_nb: Vector3::zeros(), dv_b: Vector3::zeros() };
+            fn check<T: RealField + Copy, U: StrapdownInput<T>>(
+                u: &U,
+                b_g: &[Vector3<T>],
+                b_a: &[Vector3<T>],
+                dt: T,
+                zero: BodyIncrements<T>,
+            ) -> Result<(), proptest::test_runner::TestCaseError> {
+                for interpolation in [SpecificForceInterpolation::Body, SpecificForceInterpolation::Navigation] {
+                    let mut out = vec![zero; b_g.len()];
+                    u.corrected_body_increments(b_g, b_a, interpolation, dt, &mut out);
+                    for (l, o) in out.iter().enumerate() {
+                        let expect = u.bias_corrected(&b_g[l], &b_a[l], dt).body_increments(None, interpolation, dt);
+                        proptest::prop_assert_eq!(o, &expect, "lane {} of {}, {:?}", l, b_g.len(), interpolation);
+                    }
+                }
+                Ok(())
+            }
+            check(&interval, &b_g, &b_a, dt, zero)?;
+            let increments = ImuIncrements::new(v(&rates[0..3]) * dt, v(&rates[3..6]) * dt);
+            check(&increments, &b_g, &b_a, dt, zero)?;
+            let narrow = |x: &Vector3<f64>| x.map(|c| c as f32);
+            let interval32 = ImuInterval::new(
+                ImuRates::new(narrow(&interval.start.omega_ib_b), narrow(&interval.start.f_ib_b)),
+                ImuRates::new(narrow(&interval.end.omega_ib_b), narrow(&interval.end.f_ib_b)),
+            );
+            let b_g32: Vec<_> = b_g.iter().map(narrow).collect();
+            let b_a32: Vec<_> = b_a.iter().map(narrow).collect();
+            let zero32 = BodyIncrements { alpha_nb: Vector3::zeros(), dv_b: Vector3::zeros() };
+            check(&interval32, &b_g32, &b_a32, dt as f32, zero32)?;
+        }
     }
 }

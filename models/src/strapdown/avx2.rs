@@ -25,7 +25,7 @@ use estim_core::Manifold;
 use nalgebra::{Quaternion, RealField, UnitQuaternion, Vector3};
 use pulp::{f64x4, x86::V3, Simd};
 
-use super::{check_step, StrapdownConfig, StrapdownInput, LANES};
+use super::{check_step, BodyIncrements, ImuInterval, StrapdownConfig, StrapdownInput, LANES};
 use crate::earth::{
     sin_cos_after, GravityModel, GAMMA_EQUATOR, OMEGA_IE, SIN_COS_AFTER_LIMIT, SOMIGLIANA_K, WGS84_A,
     WGS84_B, WGS84_E2, WGS84_F, WGS84_GM,
@@ -79,12 +79,26 @@ where
         return false;
     };
     let mut lanes = Lanes::default();
-    for (l, x) in xs.iter().enumerate() {
-        if l > 0 && !x.is_finite() {
-            return false;
-        }
-        let corrected = u.bias_corrected(&x.b_g, &x.b_a, dt);
-        let inc = corrected.body_increments(None, config.interpolation, dt);
+    if xs.iter().skip(1).any(|x| !x.is_finite()) {
+        return false;
+    }
+    // The lanes' increments, from their biases (at once where the input form can).
+    let b_g: [Vector3<T>; LANES] = core::array::from_fn(|l| xs[l.min(xs.len() - 1)].b_g);
+    let b_a: [Vector3<T>; LANES] = core::array::from_fn(|l| xs[l.min(xs.len() - 1)].b_a);
+    let zero = BodyIncrements {
+        alpha_nb: Vector3::zeros(),
+        dv_b: Vector3::zeros(),
+    };
+    let mut increments = [zero; LANES];
+    let n = xs.len();
+    u.corrected_body_increments(
+        &b_g[..n],
+        &b_a[..n],
+        config.interpolation,
+        dt,
+        &mut increments[..n],
+    );
+    for (l, (x, inc)) in xs.iter().zip(&increments).enumerate() {
         let dq = exp_so3(&inc.alpha_nb);
         let (Some(x), Some(dq), Some(dv)) = (
             (x as &dyn Any).downcast_ref::<InsState<f64>>(),
@@ -222,6 +236,122 @@ fn radii(simd: V3, s: f64x4) -> (f64x4, f64x4) {
 fn finite(simd: V3, a: f64x4) -> bool {
     let z = store(simd.sub_f64x4(a, a));
     (z[0] + z[1]) + (z[2] + z[3]) == 0.0
+}
+
+/// [`StrapdownInput::corrected_body_increments`] of rate samples with the body-frame
+/// interpolation, four states at a time on 4-vectors: the bias correction, then the
+/// operations of `coning_rotation_vector` and `sculling_velocity_increment` in their
+/// order (products and sums, never fused), so the numbers of the scalar calls to the
+/// bit. `false`, with nothing written, for another scalar or CPU.
+pub(crate) fn interval_increments<T: RealField + Copy>(
+    u: &ImuInterval<T>,
+    b_g: &[Vector3<T>],
+    b_a: &[Vector3<T>],
+    dt: T,
+    out: &mut [BodyIncrements<T>],
+) -> bool {
+    let (Some(u), Some(&dt)) = (
+        (u as &dyn Any).downcast_ref::<ImuInterval<f64>>(),
+        (&dt as &dyn Any).downcast_ref::<f64>(),
+    ) else {
+        return false;
+    };
+    let Some(simd) = V3::try_new() else {
+        return false;
+    };
+    let n = b_g.len().min(b_a.len()).min(out.len());
+    for first in (0..n).step_by(LANES) {
+        let m = (n - first).min(LANES);
+        // The biases by component and lane (unused lanes zero, their results unread).
+        let (mut bg, mut ba) = ([[0.0; 4]; 3], [[0.0; 4]; 3]);
+        for l in 0..m {
+            let (Some(g), Some(a)) = (
+                (&b_g[first + l] as &dyn Any).downcast_ref::<Vector3<f64>>(),
+                (&b_a[first + l] as &dyn Any).downcast_ref::<Vector3<f64>>(),
+            ) else {
+                return false;
+            };
+            for c in 0..3 {
+                (bg[c][l], ba[c][l]) = (g[c], a[c]);
+            }
+        }
+        let (alpha, dv) = simd.vectorize(Increments {
+            simd,
+            u,
+            bg: &bg,
+            ba: &ba,
+            dt,
+        });
+        for (l, o) in out[first..first + m].iter_mut().enumerate() {
+            let Some(o) = (o as &mut dyn Any).downcast_mut::<BodyIncrements<f64>>() else {
+                return false;
+            };
+            o.alpha_nb = Vector3::new(alpha[0][l], alpha[1][l], alpha[2][l]);
+            o.dv_b = Vector3::new(dv[0][l], dv[1][l], dv[2][l]);
+        }
+    }
+    true
+}
+
+/// [`interval_increments`]' vector part: `(α_nb, Δv_b)` by component and lane.
+struct Increments<'a> {
+    simd: V3,
+    u: &'a ImuInterval<f64>,
+    bg: &'a [[f64; 4]; 3],
+    ba: &'a [[f64; 4]; 3],
+    dt: f64,
+}
+
+impl pulp::NullaryFnOnce for Increments<'_> {
+    type Output = ([[f64; 4]; 3], [[f64; 4]; 3]);
+
+    #[inline(always)]
+    fn call(self) -> Self::Output {
+        let Increments { simd, u, bg, ba, dt } = self;
+        let (add, sub) = (|a, b| simd.add_f64x4(a, b), |a, b| simd.sub_f64x4(a, b));
+        // x − b per lane, for a sample's vector x and the lanes' biases b.
+        let corrected = |x: &Vector3<f64>, b: &[[f64; 4]; 3]| -> V3x4 {
+            (
+                sub(simd.splat_f64x4(x.x), load(&b[0])),
+                sub(simd.splat_f64x4(x.y), load(&b[1])),
+                sub(simd.splat_f64x4(x.z), load(&b[2])),
+            )
+        };
+        let (w0, w1) = (
+            corrected(&u.start.omega_ib_b, bg),
+            corrected(&u.end.omega_ib_b, bg),
+        );
+        let (f0, f1) = (corrected(&u.start.f_ib_b, ba), corrected(&u.end.f_ib_b, ba));
+        let half = simd.splat_f64x4(0.5);
+        let half_dt = simd.splat_f64x4(0.5 * dt);
+        let twelfth_dt2 = simd.splat_f64x4(1.0 / 12.0 * dt * dt);
+        let trapezoid = |a: V3x4, b: V3x4| -> V3x4 {
+            (
+                mul(simd, add(a.0, b.0), half_dt),
+                mul(simd, add(a.1, b.1), half_dt),
+                mul(simd, add(a.2, b.2), half_dt),
+            )
+        };
+        // α = ½(ω₀ + ω₁)Δt + (1/12)(ω₀ × ω₁)Δt².
+        let alpha_1 = trapezoid(w0, w1);
+        let coning = cross(simd, w0, w1);
+        let alpha = [
+            store(add(alpha_1.0, mul(simd, coning.0, twelfth_dt2))),
+            store(add(alpha_1.1, mul(simd, coning.1, twelfth_dt2))),
+            store(add(alpha_1.2, mul(simd, coning.2, twelfth_dt2))),
+        ];
+        // Δv_b = Δv + ½ α₁ × Δv + (1/12)(ω₀ × f₁ − ω₁ × f₀)Δt².
+        let dv = trapezoid(f0, f1);
+        let rotation = cross(simd, alpha_1, dv);
+        let (s0, s1) = (cross(simd, w0, f1), cross(simd, w1, f0));
+        let term = |d, r, a, b| add(add(d, mul(simd, r, half)), mul(simd, sub(a, b), twelfth_dt2));
+        let dv_b = [
+            store(term(dv.0, rotation.0, s0.0, s1.0)),
+            store(term(dv.1, rotation.1, s0.1, s1.1)),
+            store(term(dv.2, rotation.2, s0.2, s1.2)),
+        ];
+        (alpha, dv_b)
+    }
 }
 
 impl pulp::NullaryFnOnce for Step<'_> {
