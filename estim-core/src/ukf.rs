@@ -230,14 +230,18 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         let mut previous: Option<T> = None;
         for _ in 0..self.config.mean_max_iterations {
             let d0 = deviations(&mean, dp, dm);
+            // d = w₀ d₀ + w Σ_j (d⁺_j + d⁻_j), entry by entry in the order of j, over
+            // contiguous runs.
             let mut d = d0 * w.mean0;
-            for j in 0..N {
-                d += (dp[j] + dm[j]) * w.other;
+            for (p, m) in dp.iter().zip(dm.iter()) {
+                for ((o, &a), &b) in d.as_mut_slice().iter_mut().zip(p.as_slice()).zip(m.as_slice()) {
+                    *o += (a + b) * w.other;
+                }
             }
             let norm = d.norm();
             let mut spread2 = d0.norm_squared();
-            for v in dp.iter().chain(dm.iter()) {
-                spread2 = spread2.max(v.norm_squared());
+            for (p, m) in dp.iter().zip(dm.iter()) {
+                spread2 = spread2.max(p.norm_squared()).max(m.norm_squared());
             }
             let converged = norm <= self.config.mean_relative_tolerance * spread2.sqrt();
             if converged || previous.is_some_and(|p| norm > p * half) {
