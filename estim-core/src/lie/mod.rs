@@ -117,7 +117,6 @@ pub fn exp_so3<T: RealField + Copy>(theta: &Vector3<T>) -> UnitQuaternion<T> {
 ///
 /// The quaternion's sign is chosen with w ≥ 0 so that q and −q give the same vector;
 /// the angle is `2·atan2(‖v‖, w)`, which stays accurate near π where `acos` does not.
-#[inline]
 pub fn log_so3<T: RealField + Copy>(q: &UnitQuaternion<T>) -> Vector3<T> {
     let q = q.quaternion();
     let (w, v) = if q.w < T::zero() {
