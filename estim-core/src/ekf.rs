@@ -172,18 +172,19 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         let p = self.belief.covariance();
         let selection = matches!(src.layout(), Layout::Selection(_));
 
+        if self.config.max_iterations == 0 {
+            return Err(FilterError::Config("max_iterations must be at least 1".into()));
+        }
         let mut delta = SVector::<T, N>::zeros();
         let mut x_i = x_prior.clone();
         let mut outcome: Option<Outcome<T, Src::D>> = None;
-        let mut last = None;
-        for it in 0..self.config.max_iterations {
+        let mut it = 0;
+        // The last iteration's products leave the loop as its value.
+        let (k, r, hp, p_ht, hph) = loop {
             let nu = src.residual(&x_i)?;
+            let h = if selection { None } else { Some(src.jacobian(&x_i)?) };
             let op = HOp {
-                h: if selection {
-                    None
-                } else {
-                    Some(src.jacobian(&x_i)?)
-                },
+                h: h.as_ref(),
                 layout: src.layout(),
                 d,
             };
@@ -219,16 +220,15 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
             if let Some(o) = outcome.as_mut() {
                 o.iterations = it + 1;
             }
-            // The first test only saves the unused relinearisation point of a last
-            // iteration (the loop range ends there anyway): a mutant of it is equivalent.
-            let done = it + 1 == self.config.max_iterations || change <= self.config.tolerance;
-            last = Some((k, r, hp, p_ht, hph));
-            if done {
-                break;
+            // Stop at the iteration limit, or once the correction has converged.
+            if it + 1 == self.config.max_iterations || change <= self.config.tolerance {
+                break (k, r, hp, p_ht, hph);
             }
             x_i = x_prior.boxplus(&delta);
-        }
-        let (Some(outcome), Some((k, r, hp, p_ht, hph))) = (outcome, last) else {
+            it += 1;
+        };
+        // Set on the first iteration (or returned from there).
+        let Some(outcome) = outcome else {
             return Err(FilterError::Config("max_iterations must be at least 1".into()));
         };
         // Joseph: A (I − K H)ᵀ + K R Kᵀ = A − W Kᵀ with A = P − K (H P) and

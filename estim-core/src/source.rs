@@ -22,7 +22,7 @@ pub(crate) struct HOp<'a, T: RealField + Copy, D: Dim, const N: usize>
 where
     DefaultAllocator: Allocator<D, Const<N>>,
 {
-    pub h: Option<OMatrix<T, D, Const<N>>>,
+    pub h: Option<&'a OMatrix<T, D, Const<N>>>,
     pub layout: Layout<'a>,
     pub d: D,
 }
@@ -37,7 +37,7 @@ where
         DefaultAllocator: Allocator<R, Const<N>> + Allocator<R, D>,
     {
         let (r, _) = a.shape_generic();
-        match (&self.layout, &self.h) {
+        match (&self.layout, self.h) {
             // The selected columns, copied whole (contiguous in column-major storage).
             (Layout::Selection(cols), _) => {
                 let mut out = OMatrix::zeros_generic(r, self.d);
@@ -71,7 +71,7 @@ where
 
     /// `H v`.
     pub fn mul_vec(&self, v: &SVector<T, N>) -> OVector<T, D> {
-        match (&self.layout, &self.h) {
+        match (&self.layout, self.h) {
             (Layout::Selection(cols), _) => OVector::from_fn_generic(self.d, Const::<1>, |i, _| v[cols[i]]),
             (_, Some(h)) => h * v,
             (_, None) => OVector::zeros_generic(self.d, Const::<1>),

@@ -264,6 +264,7 @@ struct NoiseBlocks<T: RealField + Copy> {
 /// The blocks of one step, validated like [`discretise`](super::discretise): `dt`
 /// positive and finite, the blocks of F and Q_c finite. The noise model was validated
 /// when the model was built (its fields are private).
+#[inline(always)]
 fn step_blocks<T: RealField + Copy>(
     second: bool,
     lin: &Linearisation<T>,
