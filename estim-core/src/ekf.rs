@@ -182,7 +182,11 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         // The last iteration's products leave the loop as its value.
         let (k, r, hp, p_ht, hph) = loop {
             let nu = src.residual(&x_i)?;
-            let h = if selection { None } else { Some(src.jacobian(&x_i)?) };
+            let h = if selection {
+                None
+            } else {
+                Some(src.jacobian(&x_i)?)
+            };
             let op = HOp {
                 h: h.as_ref(),
                 layout: src.layout(),
