@@ -2,8 +2,6 @@
 //! platform-rate compensation of a rotating IMU as an explicit configuration
 //! ([module documentation](super) for the window alignment, latency and equations).
 
-use std::collections::VecDeque;
-
 use estim_core::lie::exp_so3;
 use estim_models::{Platform, PlatformRate};
 use estim_sensors::ImuSample;
@@ -109,6 +107,61 @@ struct Prepared<T: RealField + Copy> {
     axial_rate: T,
 }
 
+/// The buffered samples, oldest first, always contiguous: a vector whose first `head`
+/// entries are spent. A push onto a full vector first moves the live samples (at most a
+/// window's worth) to its front, so the buffer allocates nothing once it has reached
+/// its capacity.
+#[derive(Debug, Clone)]
+struct WindowBuffer<T: RealField + Copy> {
+    items: Vec<Prepared<T>>,
+    head: usize,
+}
+
+impl<T: RealField + Copy> WindowBuffer<T> {
+    /// An empty buffer for windows of `window` samples (room for two windows).
+    fn for_window(window: usize) -> Self {
+        Self {
+            items: Vec::with_capacity(2 * window + 1),
+            head: 0,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.items.len() - self.head
+    }
+
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    fn as_slice(&self) -> &[Prepared<T>] {
+        &self.items[self.head..]
+    }
+
+    fn get(&self, i: usize) -> Option<&Prepared<T>> {
+        self.as_slice().get(i)
+    }
+
+    fn push_back(&mut self, p: Prepared<T>) {
+        if self.items.len() == self.items.capacity() && self.head > 0 {
+            self.items.drain(..self.head);
+            self.head = 0;
+        }
+        self.items.push(p);
+    }
+
+    fn pop_front(&mut self) {
+        if self.head < self.items.len() {
+            self.head += 1;
+        }
+    }
+
+    fn clear(&mut self) {
+        self.items.clear();
+        self.head = 0;
+    }
+}
+
 /// A [`WindowStatistic`] run over a centred sliding window of W samples, one sample at
 /// a time ([`ZeroVelocityDetector`]); stance when the statistic is below γ.
 ///
@@ -149,7 +202,7 @@ pub struct SlidingDetector<S, T: RealField + Copy = f64> {
     threshold: T,
     compensation: RateCompensation<T>,
     derotate: bool,
-    buffer: VecDeque<Prepared<T>>,
+    buffer: WindowBuffer<T>,
     scratch: Vec<ImuSample<T>>,
     /// Samples taken so far (the next sample's index).
     pushed: usize,
@@ -190,7 +243,7 @@ impl<S, T: RealField + Copy> SlidingDetector<S, T> {
             threshold,
             compensation: RateCompensation::None,
             derotate: true,
-            buffer: VecDeque::with_capacity(window),
+            buffer: WindowBuffer::for_window(window),
             scratch: Vec::with_capacity(window),
             pushed: 0,
             decided: 0,
@@ -350,7 +403,8 @@ impl<S, T: RealField + Copy> SlidingDetector<S, T> {
                 None => (p.axial_rate, wrap_angle(p.theta - first.theta)),
             };
             s.omega_ib_b = platform.remove_rate(&p.sample.omega_ib_b, rate);
-            if derotate {
+            // No turn at the window's first sample (Exp(0) = I, the same numbers).
+            if derotate && dtheta != T::zero() {
                 s.f_ib_b = exp_so3(&(a * dtheta)).transform_vector(&s.f_ib_b);
             }
             scratch.push(s);
@@ -366,7 +420,7 @@ impl<S: WindowStatistic<T>, T: RealField + Copy> SlidingDetector<S, T> {
         let lo = c.saturating_sub(self.before()).max(first_buffered) - first_buffered;
         let hi = last.checked_sub(first_buffered)?;
         let t = self.buffer.get(c.checked_sub(first_buffered)?)?.sample.t;
-        let window = self.buffer.make_contiguous().get(lo..=hi)?;
+        let window = self.buffer.as_slice().get(lo..=hi)?;
         Self::fill_scratch(&mut self.scratch, window, &self.compensation, self.derotate);
         let statistic = self.statistic.statistic(&self.scratch);
         let window_len = self.scratch.len();
@@ -495,6 +549,38 @@ mod tests {
                 ..still(k)
             })
             .collect()
+    }
+
+    /// The buffer holds the live samples in order, contiguous, without growing: a
+    /// window's worth pushed and popped many times over.
+    #[test]
+    fn the_window_buffer_stays_ordered_and_within_its_capacity() {
+        for window in 1..=5 {
+            let mut buffer = WindowBuffer::for_window(window);
+            let capacity = buffer.items.capacity();
+            let mut expected = std::collections::VecDeque::new();
+            for k in 0..200usize {
+                let p = Prepared {
+                    sample: still(k),
+                    theta: k as f64,
+                    axial_rate: 0.0,
+                };
+                buffer.push_back(p);
+                expected.push_back(p);
+                while expected.len() > window {
+                    buffer.pop_front();
+                    expected.pop_front();
+                }
+                assert_eq!(buffer.len(), expected.len());
+                assert!(buffer.as_slice().iter().eq(expected.iter()), "window {window}, sample {k}");
+                assert_eq!(buffer.get(0), expected.front());
+            }
+            assert_eq!(buffer.items.capacity(), capacity, "window {window}");
+            buffer.clear();
+            assert!(buffer.is_empty());
+            buffer.pop_front();
+            assert!(buffer.is_empty());
+        }
     }
 
     #[test]
