@@ -572,7 +572,10 @@ mod tests {
                     expected.pop_front();
                 }
                 assert_eq!(buffer.len(), expected.len());
-                assert!(buffer.as_slice().iter().eq(expected.iter()), "window {window}, sample {k}");
+                assert!(
+                    buffer.as_slice().iter().eq(expected.iter()),
+                    "window {window}, sample {k}"
+                );
                 assert_eq!(buffer.get(0), expected.front());
             }
             assert_eq!(buffer.items.capacity(), capacity, "window {window}");
