@@ -459,7 +459,7 @@ where
 
 /// Inject δ̂ into the prior nominal and apply the reset in place: `x⁺ = x̂ ⊞ δ̂`,
 /// `P⁺ ← G P⁺ Gᵀ` with G = [`Manifold::reset_jacobian`] (via
-/// [`Manifold::reset_covariance_mut`], which takes an exactly symmetric P⁺ and keeps it
+/// [`Manifold::boxplus_and_reset_mut`], which takes an exactly symmetric P⁺ and keeps it
 /// so; the engines' P⁺ is).
 pub(crate) fn inject<T: RealField + Copy, S: Manifold<T, N>, const N: usize>(
     x: &S,
@@ -467,11 +467,11 @@ pub(crate) fn inject<T: RealField + Copy, S: Manifold<T, N>, const N: usize>(
     p_post: &mut SMatrix<T, N, N>,
     apply_reset: bool,
 ) -> S {
-    let x_new = x.boxplus(delta);
     if apply_reset {
-        x.reset_covariance_mut(delta, p_post);
+        x.boxplus_and_reset_mut(delta, p_post)
+    } else {
+        x.boxplus(delta)
     }
-    x_new
 }
 
 #[cfg(test)]

@@ -90,6 +90,25 @@ pub trait Manifold<T: RealField + Copy, const N: usize>: Clone + core::fmt::Debu
         out
     }
 
+    /// `(self ⊞ δ̂, G)` with `G = reset_jacobian(δ̂)`: the injected state and its reset
+    /// Jacobian together. It must give exactly what [`Self::boxplus`] and
+    /// [`Self::reset_jacobian`] give; a manifold whose two evaluate the same things (a
+    /// geodetic position's metric scale and latitude sine) overrides it to evaluate them
+    /// once. The default calls both.
+    fn boxplus_with_reset_jacobian(&self, injected: &SVector<T, N>) -> (Self, SMatrix<T, N, N>) {
+        (self.boxplus(injected), self.reset_jacobian(injected))
+    }
+
+    /// The engines' injection of an update: returns `self ⊞ δ̂` and applies the reset to
+    /// P in place, exactly as [`Self::boxplus`] and [`Self::reset_covariance_mut`] do.
+    /// The default calls both; [`crate::compound_state!`] states assemble it from their
+    /// parts' [`Self::boxplus_with_reset_jacobian`], so what a part's ⊞ and its G share
+    /// is evaluated once.
+    fn boxplus_and_reset_mut(&self, injected: &SVector<T, N>, p: &mut SMatrix<T, N, N>) -> Self {
+        self.reset_covariance_mut(injected, p);
+        self.boxplus(injected)
+    }
+
     /// [`Self::reset_covariance`] in place, `P ← G P Gᵀ`, for a symmetric P (a
     /// covariance): the engines' reset, on their own copy of the posterior. An exactly
     /// symmetric P must stay exactly symmetric (the engines store the result as it
@@ -243,58 +262,78 @@ macro_rules! compound_state {
                 injected: &nalgebra::SVector<$t, { 0 $(+ $dim)+ }>,
                 p: &mut nalgebra::SMatrix<$t, { 0 $(+ $dim)+ }, { 0 $(+ $dim)+ }>,
             ) {
-                // G is block-diagonal, so for each part k whose block G_k is not the
-                // identity: rows k become G_k P_k•, columns k their transpose (P is
-                // symmetric, so P_•k G_kᵀ = (G_k P_k•)ᵀ), and the diagonal block
-                // G_k P_kk G_kᵀ, symmetrised: the result is exactly symmetric.
+                // G is block-diagonal: each part's block G_k transforms its rows and
+                // columns of P (`@reset_block`).
                 $(
                     let g_k = <$fty as $crate::Manifold<$t, $dim>>::reset_jacobian(
                         &self.$field,
                         &injected.fixed_rows::<$dim>(Self::$konst.start).into_owned(),
                     );
-                    let diagonal = (0..$dim)
-                        .all(|i| (0..$dim).all(|j| i == j || g_k[(i, j)] == nalgebra::zero::<$t>()));
-                    if g_k == nalgebra::SMatrix::<$t, $dim, $dim>::identity() {
-                        // Nothing to transform.
-                    } else if diagonal {
-                        // The same numbers as the general branch below (whose products
-                        // with G_k's zeros add nothing), without the 3×N products: rows
-                        // and columns k scaled, the diagonal block by both sides and
-                        // symmetrised alike.
-                        let start = Self::$konst.start;
-                        let half: $t = nalgebra::convert(0.5);
-                        let n = p.nrows();
-                        for i in 0..$dim {
-                            let (r, gi) = (start + i, g_k[(i, i)]);
-                            for c in (0..start).chain(start + $dim..n) {
-                                let v = gi * p[(r, c)];
-                                p[(r, c)] = v;
-                                p[(c, r)] = v;
-                            }
-                        }
-                        for j in 0..$dim {
-                            for i in 0..=j {
-                                let (gi, gj) = (g_k[(i, i)], g_k[(j, j)]);
-                                let pij = p[(start + i, start + j)];
-                                let v = ((gi * pij) * gj + (gj * pij) * gi) * half;
-                                p[(start + i, start + j)] = v;
-                                p[(start + j, start + i)] = v;
-                            }
-                        }
-                    } else {
-                        let start = Self::$konst.start;
-                        let rows = g_k * p.fixed_rows::<$dim>(start);
-                        let kk = rows.fixed_columns::<$dim>(start) * g_k.transpose();
-                        p.fixed_rows_mut::<$dim>(start).copy_from(&rows);
-                        p.fixed_columns_mut::<$dim>(start).tr_copy_from(&rows);
-                        let half: $t = nalgebra::convert(0.5);
-                        p.fixed_view_mut::<$dim, $dim>(start, start)
-                            .copy_from(&((kk + kk.transpose()) * half));
-                    }
+                    $crate::compound_state!(@reset_block $t; $dim; Self::$konst.start; g_k; p);
                 )+
+            }
+            fn boxplus_and_reset_mut(
+                &self,
+                injected: &nalgebra::SVector<$t, { 0 $(+ $dim)+ }>,
+                p: &mut nalgebra::SMatrix<$t, { 0 $(+ $dim)+ }, { 0 $(+ $dim)+ }>,
+            ) -> Self {
+                // Each part's ⊞ and G_k in one call, then the same block transforms
+                // as `reset_covariance_mut`.
+                $(
+                    let ($field, g_k) = <$fty as $crate::Manifold<$t, $dim>>::boxplus_with_reset_jacobian(
+                        &self.$field,
+                        &injected.fixed_rows::<$dim>(Self::$konst.start).into_owned(),
+                    );
+                    $crate::compound_state!(@reset_block $t; $dim; Self::$konst.start; g_k; p);
+                )+
+                Self { $( $field, )+ }
             }
         }
     };
+    (@reset_block $t_:ty; $dim_:literal; $start_:expr; $g_:ident; $p_:ident) => {{
+        // Rows k of P become G_k P_k•, columns k their transpose (P is symmetric, so
+        // P_•k G_kᵀ = (G_k P_k•)ᵀ), and the diagonal block G_k P_kk G_kᵀ, symmetrised:
+        // the result is exactly symmetric.
+        let diagonal = (0..$dim_)
+            .all(|i| (0..$dim_).all(|j| i == j || $g_[(i, j)] == nalgebra::zero::<$t_>()));
+        if $g_ == nalgebra::SMatrix::<$t_, $dim_, $dim_>::identity() {
+            // Nothing to transform.
+        } else if diagonal {
+            // The same numbers as the general branch below (whose products
+            // with G_k's zeros add nothing), without the 3×N products: rows
+            // and columns k scaled, the diagonal block by both sides and
+            // symmetrised alike.
+            let start = $start_;
+            let half: $t_ = nalgebra::convert(0.5);
+            let n = $p_.nrows();
+            for i in 0..$dim_ {
+                let (r, gi) = (start + i, $g_[(i, i)]);
+                for c in (0..start).chain(start + $dim_..n) {
+                    let v = gi * $p_[(r, c)];
+                    $p_[(r, c)] = v;
+                    $p_[(c, r)] = v;
+                }
+            }
+            for j in 0..$dim_ {
+                for i in 0..=j {
+                    let (gi, gj) = ($g_[(i, i)], $g_[(j, j)]);
+                    let pij = $p_[(start + i, start + j)];
+                    let v = ((gi * pij) * gj + (gj * pij) * gi) * half;
+                    $p_[(start + i, start + j)] = v;
+                    $p_[(start + j, start + i)] = v;
+                }
+            }
+        } else {
+            let start = $start_;
+            let rows = $g_ * $p_.fixed_rows::<$dim_>(start);
+            let kk = rows.fixed_columns::<$dim_>(start) * $g_.transpose();
+            $p_.fixed_rows_mut::<$dim_>(start).copy_from(&rows);
+            $p_.fixed_columns_mut::<$dim_>(start).tr_copy_from(&rows);
+            let half: $t_ = nalgebra::convert(0.5);
+            $p_.fixed_view_mut::<$dim_, $dim_>(start, start)
+                .copy_from(&((kk + kk.transpose()) * half));
+        }
+    }};
     (@offsets $acc:expr; $konst:ident $dim:literal; $($rest:tt)*) => {
         /// Index range of this part in the error vector.
         pub const $konst: core::ops::Range<usize> = ($acc)..($acc + $dim);
@@ -351,6 +390,11 @@ mod tests {
         let blockwise = s.reset_covariance(d, &p);
         prop_assert!((dense - blockwise).abs().max() < 1e-12 * dense.abs().max());
         prop_assert_eq!(blockwise, blockwise.transpose());
+        // The injection in one call: the same state and covariance, to the bit.
+        let mut injected = p;
+        let x_new = s.boxplus_and_reset_mut(d, &mut injected);
+        prop_assert_eq!(&x_new, &y);
+        prop_assert_eq!(injected, blockwise);
         Ok(p)
     }
 

@@ -180,15 +180,23 @@ impl<T: RealField + Copy> Manifold<T, 3> for GeodeticPosition<T> {
     /// `G = ∂[(p ⊞ δ) ⊟ (p ⊞ δ̂)]/∂δ` at δ = δ̂: diagonal, the ratio of the metric
     /// scales at `p⁺ = p ⊞ δ̂` and at `p` (module documentation).
     fn reset_jacobian(&self, injected: &SVector<T, 3>) -> SMatrix<T, 3, 3> {
-        // The scale at p⁺ from the sine and cosine at p by angle addition (p⁺ is
-        // metres away): one libm pair instead of two.
+        self.boxplus_with_reset_jacobian(injected).1
+    }
+
+    /// `p⁺ = p ⊞ δ̂` and G from one latitude sine and cosine: the scale at p is ⊞'s,
+    /// and the scale at p⁺ comes from the sine and cosine at p by angle addition (p⁺ is
+    /// metres away), so one libm pair serves both.
+    fn boxplus_with_reset_jacobian(&self, injected: &SVector<T, 3>) -> (Self, SMatrix<T, 3, 3>) {
         let (sin_lat, cos_lat) = self.lat.sin_cos();
         let (sn, se) = metric_scale_trig(sin_lat, cos_lat, self.h);
         let plus = self.boxplus_scaled(injected, (sn, se));
         let (sin_plus, cos_plus) =
             sin_cos_after(sin_lat, cos_lat, plus.lat - self.lat).unwrap_or_else(|| plus.lat.sin_cos());
         let (sn_plus, se_plus) = metric_scale_trig(sin_plus, cos_plus, plus.h);
-        Matrix3::from_diagonal(&Vector3::new(sn_plus / sn, se_plus / se, T::one()))
+        (
+            plus,
+            Matrix3::from_diagonal(&Vector3::new(sn_plus / sn, se_plus / se, T::one())),
+        )
     }
 }
 
@@ -304,6 +312,8 @@ mod tests {
         #[test]
         fn reset_jacobian_matches_definition(p in position(), d in ned(5e5)) {
             let g = p.reset_jacobian(&d);
+            // ⊞ and G in one call: ⊞'s own result.
+            prop_assert_eq!(p.boxplus_with_reset_jacobian(&d), (p.boxplus(&d), g));
             // Rounding in the latitude (≈1e-16 rad ≈ 1 nm) over the 6e-6 m step limits
             // the oracle to about 1e-4.
             let g_num = numerical_reset_jacobian(&p, &d);

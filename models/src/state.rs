@@ -116,7 +116,7 @@ mod tests {
     use estim_core::jacobian::numerical_reset_jacobian;
     use estim_core::lie::exp_so3;
     use estim_core::Manifold;
-    use nalgebra::SVector;
+    use nalgebra::{SMatrix, SVector};
     use proptest::prelude::*;
 
     #[test]
@@ -211,6 +211,20 @@ mod tests {
             prop_assert!(g_num.view((0, 3), (3, 12)).abs().max() < 1e-6);
             prop_assert!(g_num.view((3, 0), (12, 3)).abs().max() < 1e-6);
             prop_assert!(g.view((0, 3), (3, 12)).abs().max() == 0.0);
+        }
+
+        /// The engines' injection in one call (the parts' ⊞ and G together) gives
+        /// exactly ⊞ and the block-wise reset, on a symmetric P of mixed scales.
+        #[test]
+        fn injection_in_one_call_is_boxplus_and_reset(x in state(), d in delta(), phase in 0.1..3.0f64) {
+            let a = SMatrix::<f64, 15, 15>::from_fn(|i, j| ((i * 15 + j) as f64 * phase).sin() * 10f64.powi(i as i32 % 3));
+            let p = a * a.transpose();
+            let mut reset = p;
+            x.reset_covariance_mut(&d, &mut reset);
+            let mut injected = p;
+            let y = x.boxplus_and_reset_mut(&d, &mut injected);
+            prop_assert_eq!(y, x.boxplus(&d));
+            prop_assert_eq!(injected, reset);
         }
     }
 }
