@@ -188,13 +188,21 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
     /// unscented transform. (Previously the UKF refused such a belief with
     /// `Factorisation { what: "P" }` while the EKF ran it.)
     fn sigma_offsets(&self, what: &'static str) -> Result<SMatrix<T, N, N>, FilterError> {
-        let p = self.belief.covariance();
+        Self::sigma_offsets_of(self.belief.covariance(), &self.weights, what)
+    }
+
+    /// The sigma offsets of `p`: its Cholesky factor (or the PSD one) times `√c`.
+    fn sigma_offsets_of(
+        p: &SMatrix<T, N, N>,
+        weights: &SigmaWeights<T>,
+        what: &'static str,
+    ) -> Result<SMatrix<T, N, N>, FilterError> {
         let l = match cholesky_factor(p, what) {
             Ok(l) => l,
             Err(FilterError::Factorisation { .. }) => psd_cholesky_factor(p, what)?,
             Err(e) => return Err(e),
         };
-        Ok(l * self.weights.c.sqrt())
+        Ok(l * weights.c.sqrt())
     }
 
     /// Iterative weighted mean on the manifold of `y0` (centre) and the ± points, with
@@ -209,14 +217,14 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
     /// The deviations of the ± points are written into `dp`, `dm` (caller-owned, so
     /// that the 2N vectors are not copied out).
     fn manifold_mean(
-        &self,
+        w: &SigmaWeights<T>,
+        config: &UkfConfig<T>,
         y0: &S,
         plus: &[S; N],
         minus: &[S; N],
         dp: &mut [SVector<T, N>; N],
         dm: &mut [SVector<T, N>; N],
     ) -> (S, SVector<T, N>) {
-        let w = &self.weights;
         let mut mean = y0.clone();
         let deviations = |mean: &S, dp: &mut [SVector<T, N>; N], dm: &mut [SVector<T, N>; N]| {
             let from_mean = mean.boxminus_from();
@@ -228,7 +236,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         };
         let half = nalgebra::convert::<f64, T>(0.5);
         let mut previous: Option<T> = None;
-        for _ in 0..self.config.mean_max_iterations {
+        for _ in 0..config.mean_max_iterations {
             let d0 = deviations(&mean, dp, dm);
             // d = w₀ d₀ + w Σ_j (d⁺_j + d⁻_j), entry by entry in the order of j, over
             // contiguous runs.
@@ -243,7 +251,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
             for (p, m) in dp.iter().zip(dm.iter()) {
                 spread2 = spread2.max(p.norm_squared()).max(m.norm_squared());
             }
-            let converged = norm <= self.config.mean_relative_tolerance * spread2.sqrt();
+            let converged = norm <= config.mean_relative_tolerance * spread2.sqrt();
             if converged || previous.is_some_and(|p| norm > p * half) {
                 return (mean, d0);
             }
@@ -254,22 +262,28 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         (mean, d0)
     }
 
-    /// The predicted mean, covariance and, when `with_cross`, the cross-covariance
-    /// `P_{x,x⁺}`.
-    #[allow(clippy::type_complexity)]
+    /// The predicted mean and, when `with_cross`, the cross-covariance `P_{x,x⁺}`; the
+    /// predicted covariance is written into the belief's scratch (committed by the
+    /// caller).
     fn step_prediction<P>(
-        &self,
+        &mut self,
         model: &P,
         u: &P::Input,
         dt: T,
         with_cross: bool,
-    ) -> Result<(S, SMatrix<T, N, N>, Option<SMatrix<T, N, N>>), FilterError>
+    ) -> Result<(S, Option<SMatrix<T, N, N>>), FilterError>
     where
         P: ProcessModel<T, N, State = S>,
     {
         check_dt(dt, model.max_dt())?;
-        let x = self.belief.state();
-        let offsets = self.sigma_offsets("P")?;
+        let Self {
+            belief,
+            config,
+            weights,
+            ..
+        } = self;
+        let (x, p, out) = belief.with_scratch();
+        let offsets = Self::sigma_offsets_of(p, weights, "P")?;
         let q_d = model.process_noise(x, u, dt)?;
         check_noise(&q_d, "Q_d")?;
         let y0 = model.propagate(x, u, dt)?;
@@ -282,16 +296,17 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         model.propagate_many(&mut minus, u, dt)?;
         let mut dev_plus = [SVector::<T, N>::zeros(); N];
         let mut dev_minus = [SVector::<T, N>::zeros(); N];
-        let (mean, d0) = self.manifold_mean(&y0, &plus, &minus, &mut dev_plus, &mut dev_minus);
+        let (mean, d0) =
+            Self::manifold_mean(weights, config, &y0, &plus, &minus, &mut dev_plus, &mut dev_minus);
         if !mean.is_finite() {
             return Err(FilterError::NonFinite("sigma-point mean"));
         }
-        let w = &self.weights;
+        let w = &*weights;
         // P = Q_d + w₀ d₀ d₀ᵀ + w Σ_j (d⁺_j d⁺_jᵀ + d⁻_j d⁻_jᵀ) on the upper triangle,
         // mirrored: exactly symmetric.
-        let mut p = q_d;
-        accumulate_deviations(&mut p, &d0, w.cov0, &dev_plus, &dev_minus, w.other);
-        mirror_upper(&mut p);
+        out.copy_from(&q_d);
+        accumulate_deviations(out, &d0, w.cov0, &dev_plus, &dev_minus, w.other);
+        mirror_upper(out);
         let cross = with_cross.then(|| {
             let mut cross = SMatrix::<T, N, N>::zeros();
             for j in 0..N {
@@ -300,7 +315,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
             }
             cross
         });
-        Ok((mean, p, cross))
+        Ok((mean, cross))
     }
 
     fn correct<Src, G>(&mut self, src: &Src, gate: &mut G) -> Result<Outcome<T, Src::D>, FilterError>
@@ -465,8 +480,8 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         P: ProcessModel<T, N, State = S>,
     {
         let wants = self.observer.wants_cross_covariance();
-        let (x, p, cross) = self.step_prediction(model, u, dt, wants)?;
-        self.belief.commit(x, &p)?;
+        let (x, cross) = self.step_prediction(model, u, dt, wants)?;
+        self.belief.commit_scratch(x)?;
         self.observer.on_predict(&PredictRecord {
             dt,
             belief: &self.belief,
