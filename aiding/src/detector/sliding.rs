@@ -527,6 +527,10 @@ fn check_rate<T: RealField + Copy>(rate: T) -> Result<(), DetectorError> {
 /// θ wrapped to [−π, π] (keeps the integrated platform angle precise over long runs; a
 /// rotation by a wrapped angle is the same rotation).
 fn wrap_angle<T: RealField + Copy>(theta: T) -> T {
+    // Inside (−π, π) the reduction subtracts 2π · 0 (the same number), so it is skipped.
+    if theta.abs() < T::pi() {
+        return theta;
+    }
     let two_pi = T::two_pi();
     theta - two_pi * (theta / two_pi).round()
 }
