@@ -179,8 +179,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         let mut x_i = x_prior.clone();
         let mut outcome: Option<Outcome<T, Src::D>> = None;
         let mut it = 0;
-        // The last iteration's products leave the loop as its value.
-        let (k, r, hp, p_ht, hph) = loop {
+        loop {
             let nu = src.residual(&x_i)?;
             let h = if selection {
                 None
@@ -224,21 +223,41 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
             if let Some(o) = outcome.as_mut() {
                 o.iterations = it + 1;
             }
-            // Stop at the iteration limit, or once the correction has converged.
+            // Stop at the iteration limit, or once the correction has converged; the
+            // last iteration's products are used where they are.
             if it + 1 == self.config.max_iterations || change <= self.config.tolerance {
-                break (k, r, hp, p_ht, hph);
+                // Set on the first iteration (or returned from there).
+                let Some(outcome) = outcome else {
+                    return Err(FilterError::Config("max_iterations must be at least 1".into()));
+                };
+                self.apply_correction(&delta, &k, &r, &hp, p_ht, &hph)?;
+                self.report_update(&outcome);
+                return Ok(outcome);
             }
             x_i = x_prior.boxplus(&delta);
             it += 1;
-        };
-        // Set on the first iteration (or returned from there).
-        let Some(outcome) = outcome else {
-            return Err(FilterError::Config("max_iterations must be at least 1".into()));
-        };
-        // Joseph: A (I − K H)ᵀ + K R Kᵀ = A − W Kᵀ with A = P − K (H P) and
-        // W = A Hᵀ − K R, where A Hᵀ = P Hᵀ − K (H P Hᵀ), subtracted term by term in the
-        // order that forms A (for a selection H these are A's selected columns, to the
-        // bit).
+        }
+    }
+
+    /// The posterior from the last iteration's δ̂, K, R, H P, P Hᵀ and H P Hᵀ, written
+    /// into the belief's scratch and committed (on an error the belief is unchanged).
+    ///
+    /// Joseph: `A (I − K H)ᵀ + K R Kᵀ = A − W Kᵀ` with `A = P − K (H P)` and `W = A Hᵀ −
+    /// K R`, where `A Hᵀ = P Hᵀ − K (H P Hᵀ)`, subtracted term by term in the order that
+    /// forms A (for a selection H these are A's selected columns, to the bit).
+    #[inline(always)]
+    fn apply_correction<D: Dim>(
+        &mut self,
+        delta: &SVector<T, N>,
+        k: &OMatrix<T, Const<N>, D>,
+        r: &OMatrix<T, D, D>,
+        hp: &OMatrix<T, D, Const<N>>,
+        p_ht: OMatrix<T, Const<N>, D>,
+        hph: &OMatrix<T, D, D>,
+    ) -> Result<(), FilterError>
+    where
+        DefaultAllocator: Allocator<D> + Allocator<D, D> + Allocator<D, Const<N>> + Allocator<Const<N>, D>,
+    {
         let w = (self.config.covariance_form == CovarianceForm::Joseph).then(|| {
             let mut a_ht = p_ht;
             let n = N.max(1);
@@ -250,15 +269,13 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
                     }
                 }
             }
-            a_ht - &k * &r
+            a_ht - k * r
         });
         // P − K (H P) [− W Kᵀ] on the upper triangle, mirrored, into the belief's scratch.
         let (x_prior, p, p_post) = self.belief.with_scratch();
-        symmetric_update_into(p, p_post, &k, &hp, w.as_ref());
-        let x_new = inject(x_prior, &delta, p_post, self.config.reset);
-        self.belief.commit_scratch(x_new)?;
-        self.report_update(&outcome);
-        Ok(outcome)
+        symmetric_update_into(p, p_post, k, hp, w.as_ref());
+        let x_new = inject(x_prior, delta, p_post, self.config.reset);
+        self.belief.commit_scratch(x_new)
     }
 
     fn report_update<D: Dim>(&mut self, o: &Outcome<T, D>)
