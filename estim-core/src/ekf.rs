@@ -172,6 +172,7 @@ impl<T: RealField + Copy, S: Manifold<T, N>, const N: usize, O: Observer<T, S, N
         let p = self.belief.covariance();
         let selection = matches!(src.layout(), Layout::Selection(_));
 
+        // Validated at construction; the loop below ends on it, so it is held here too.
         if self.config.max_iterations == 0 {
             return Err(FilterError::Config("max_iterations must be at least 1".into()));
         }
