@@ -12,7 +12,7 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 "$venv/bin/pip" install --quiet -r benches/peers/requirements.txt
 cargo bench --bench ins15 -- --warm-up-time 1 --measurement-time 3 --noplot \
-    '^(ins15/(predict|zupt_update|heading_update)|ukf/ins15_step|iekf/ins15_zupt_update|dense/ins15_predict)$'
+    '^(ins15/(predict|zupt_update|heading_update)|ins15_parts/mechanization|ukf/ins15_step|iekf/ins15_zupt_update|dense/ins15_predict)$'
 cargo bench --bench pipeline -- --noplot
 "$venv/bin/python" benches/peers/filterpy_ins15.py > target/peers-filterpy.json
 "$venv/bin/python" benches/peers/table.py target/criterion target/peers-filterpy.json
