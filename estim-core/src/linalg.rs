@@ -12,15 +12,16 @@ mod avx;
 /// Whether every entry is finite, without an early exit so the loop vectorises:
 /// `v − v` is 0 for finite v and NaN for NaN or ±∞, and NaN propagates through the sum.
 /// Fewer than 16 entries are tested one by one over the slice (the accumulators would
-/// cost more than they save); f64 on an x86-64 CPU with AVX2 (checked once, at run
-/// time) sums in sixteen lanes of 4-vectors.
+/// cost more than they save); f64 on an x86-64 CPU with AVX2 and FMA (checked once, at
+/// run time) sums `v · 0` instead (likewise 0 or NaN), one fused multiply–add for four
+/// entries, in sixteen lanes of 4-vectors.
 pub fn all_finite<T: RealField + Copy, const R: usize, const C: usize>(a: &SMatrix<T, R, C>) -> bool {
     const LANES: usize = 8;
     if R * C < 2 * LANES {
         // Every entry tested, without a branch per entry (the vectors of a state).
         return a.as_slice().iter().fold(true, |ok, v| ok & v.is_finite());
     }
-    // f64 on a CPU with AVX2 (checked once, at run time): the same test on 4-vectors.
+    // f64 on a CPU with AVX2 and FMA (checked once, at run time): on 4-vectors.
     #[cfg(target_arch = "x86_64")]
     if let Some(finite) = avx::all_finite(a) {
         return finite;

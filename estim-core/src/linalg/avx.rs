@@ -18,10 +18,10 @@ use nalgebra::allocator::Allocator;
 use nalgebra::{Const, DefaultAllocator, Dim, OMatrix, RealField, SMatrix};
 use pulp::{f64x4, x86::V3};
 
-/// [`all_finite`](super::all_finite) for f64 on a CPU with AVX2: `v − v` summed in
-/// sixteen lanes (0 for finite entries, NaN for NaN or ±∞, which propagates); `None`
-/// for other scalars and CPUs.
-#[allow(clippy::eq_op)] // `v - v` is the finiteness test, not a mistake.
+/// [`all_finite`](super::all_finite) for f64 on a CPU with AVX2 and FMA: `v · 0`
+/// summed in sixteen lanes, one fused multiply–add a 4-vector (`v · 0 + s` is `s` for
+/// finite v, exactly, and NaN for NaN or ±∞, which propagates); `None` for other
+/// scalars and CPUs.
 pub(super) fn all_finite<T: RealField + Copy, const R: usize, const C: usize>(
     a: &SMatrix<T, R, C>,
 ) -> Option<bool> {
@@ -43,7 +43,6 @@ impl pulp::NullaryFnOnce for Finite<'_> {
     type Output = bool;
 
     #[inline(always)]
-    #[allow(clippy::eq_op)]
     fn call(self) -> bool {
         let Finite { simd, a } = self;
         let (vecs, rest) = pulp::as_arrays::<4, f64>(a);
@@ -52,18 +51,16 @@ impl pulp::NullaryFnOnce for Finite<'_> {
         let mut acc = [zero; 4];
         for group in groups {
             for (s, v) in acc.iter_mut().zip(group) {
-                let v: f64x4 = pulp::cast(*v);
-                *s = simd.add_f64x4(*s, simd.sub_f64x4(v, v));
+                *s = simd.mul_add_f64x4(pulp::cast(*v), zero, *s);
             }
         }
         for (s, v) in acc.iter_mut().zip(last) {
-            let v: f64x4 = pulp::cast(*v);
-            *s = simd.add_f64x4(*s, simd.sub_f64x4(v, v));
+            *s = simd.mul_add_f64x4(pulp::cast(*v), zero, *s);
         }
         let sum = simd.add_f64x4(simd.add_f64x4(acc[0], acc[1]), simd.add_f64x4(acc[2], acc[3]));
         let mut total = (sum.0 + sum.1) + (sum.2 + sum.3);
         for &v in rest {
-            total += v - v;
+            total += v * 0.0;
         }
         total == 0.0
     }
