@@ -35,7 +35,9 @@ use criterion::{criterion_group, criterion_main, Bencher, Criterion};
 use estim_aiding::aids::HeadingFix;
 use estim_aiding::navigator::NavigatorConfig;
 use estim_aiding::zupt::Zupt;
-use estim_core::{ChiSquareGate, Discrete, Ekf, EkfConfig, Estimator, ModelError, ProcessModel, Ukf};
+use estim_core::{
+    ChiSquareGate, CovarianceForm, Discrete, Ekf, EkfConfig, Estimator, ModelError, ProcessModel, Ukf,
+};
 use estim_models::error_model::{
     dense_covariance_step, discretise, low_cost_covariance_step, structured_covariance_step, PhiAngleModel,
 };
@@ -179,7 +181,8 @@ fn per_operation(c: &mut Criterion<Clock>, s: &Scene) {
     });
     g.finish();
 
-    // The parts of `ins15/predict`, for the profile (not stable IDs).
+    // The parts of `ins15/predict` and the ZUPT under the engine's cheaper options, for
+    // the profile (not stable IDs).
     let mut g = c.benchmark_group("ins15_parts");
     g.bench_function("mechanization", |b| {
         b.iter(|| s.model.propagate(black_box(&s.x), black_box(&s.imu), DT))
@@ -187,6 +190,25 @@ fn per_operation(c: &mut Criterion<Clock>, s: &Scene) {
     g.bench_function("phi_qd", |b| {
         b.iter(|| s.model.discrete(black_box(&s.x), black_box(&s.imu), DT))
     });
+    // The ZUPT under the engine's cheaper options (what the Joseph form and the reset
+    // cost): the standard form `(I − K H) P`, and without the reset Jacobian.
+    for (name, form, reset) in [
+        ("zupt_update/standard", CovarianceForm::Standard, true),
+        ("zupt_update/joseph_no_reset", CovarianceForm::Joseph, false),
+        ("zupt_update/standard_no_reset", CovarianceForm::Standard, false),
+    ] {
+        let config = EkfConfig {
+            covariance_form: form,
+            reset,
+            ..EkfConfig::default()
+        };
+        let ekf = Ekf::with_config(s.x, s.p, config).expect("valid config");
+        let z = Vector3::zeros();
+        g.bench_function(name, |b| {
+            let mut gate = gate();
+            hot(b, &ekf, |e| e.update(&s.zupt, black_box(&z), &s.gyro, &mut gate))
+        });
+    }
     let (phi, q_d) = s.model.discrete(&s.x, &s.imu, DT).expect("discretise");
     g.bench_function("covariance_step/low_cost", |b| {
         b.iter(|| low_cost_covariance_step(black_box(&s.p), black_box(&phi), black_box(&q_d)))
